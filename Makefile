@@ -1,0 +1,38 @@
+# vbi_ros: two commands (see README.md)
+#   make scan   set up .venv and run the main job
+#   make test   set up .venv (with test tools) and run the test suite
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+PIP    := $(VENV)/bin/pip
+CONFIG ?= config/paper.yaml
+OUT    ?= results
+
+.PHONY: setup setup-test scan test bench clean
+
+$(VENV)/.runtime: requirements.txt setup.py
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade "pip>=23.2"
+	$(PIP) install --quiet -r requirements.txt
+	$(PIP) install --quiet --no-deps -e .
+	touch $@
+
+$(VENV)/.test: $(VENV)/.runtime requirements-test.txt
+	$(PIP) install --quiet -r requirements-test.txt
+	touch $@
+
+setup: $(VENV)/.runtime
+setup-test: $(VENV)/.test
+
+scan: setup
+	mkdir -p $(OUT)
+	$(VENV)/bin/vbi-simulate $(CONFIG) --out $(OUT)/paper.npz --overwrite
+
+test: setup-test
+	$(PY) -m pytest -q --timeout=600
+
+bench: setup
+	$(PY) bench/speed.py
+
+clean:
+	rm -rf $(VENV) build install log $(OUT) *.egg-info
