@@ -1,0 +1,41 @@
+# The paper's identification case (Yang & Cao, Sect. 22.3.2): the wheel size embedded
+# two-mass vehicle (damping ratio 0.2) crossing the verification bridge on a rough road.
+# Units are SI throughout; signs and axes: docs/conventions.md.
+# ROS 2 parameter file: `ros2 run vbi_ros bridge_sim --ros-args --params-file config/paper.yaml`
+# and `vbi-simulate config/paper.yaml --out result.npz` read the same section.
+# Write doubles with a decimal point (5.0, not 5): ROS 2 refuses an integer for a double.
+bridge_sim:
+  ros__parameters:
+    bridge:
+      length: 30.0                  # span L of the simply supported beam, m
+      elastic_modulus: 27.5e9       # Young's modulus E, Pa
+      second_moment_of_area: 0.175  # second moment of area I, m^4
+      mass_per_length: 1000.0       # mass per unit length m̄, kg/m
+      elements: 40                  # Hermitian cubic beam elements (the paper uses 40)
+      damping_ratio: 0.0            # Rayleigh damping ratio on modes 1 and 2 (paper: none)
+    vehicle:
+      model: wheel_two_mass         # sprung_mass | two_mass | wheel_two_mass (the paper's)
+      sprung_mass: 1500.0           # body mass m_v, kg
+      unsprung_mass: 150.0          # axle mass m_u, kg
+      suspension_stiffness: 170000.0  # k_v, N/m
+      damping_ratio: 0.2            # ζ = c_v / (2 √(k_v m_v)); 0.2 gives c_v ≈ 6387 N·s/m
+      wheel_radius: 0.3             # rigid wheel radius R, m
+      speed: 5.0                    # constant speed v, m/s (crossing time L/v = 6 s)
+      start_position: 0.0           # wheel-centre position at t = 0, m (0 = left support)
+      contact_moment: true          # include M_c = f_c Δx (Eq. 22.4) and the Δx terms
+    road:
+      profile: iso8608              # smooth | sine | iso8608 | file
+      iso_class: A                  # ISO 8608 class A..H (geometric-mean G_d(n0))
+      seed: 1                       # random phases of the harmonics
+      min_wavenumber: 0.01          # band lower limit, cycles/m
+      max_wavenumber: 2.83          # band upper limit, cycles/m (ISO reporting band)
+      harmonics: 1000               # number of superposed harmonics
+      sine_amplitude: 0.001         # (profile sine only) amplitude, m
+      sine_wavelength: 2.0          # (profile sine only) wavelength, m
+      file: ""                      # (profile file only) CSV of x, r in metres
+    solver:
+      time_step: 0.001              # sensor period Δt, s (1 kHz accelerometer, as the paper)
+      substeps: 4                   # Newmark steps per Δt: removes the -2.9 % period error of mode 5
+    simulation:
+      duration: 0.0                 # s per pass; 0 = until the wheel centre leaves the bridge
+    gravity: 9.81                   # m/s^2

@@ -1,0 +1,127 @@
+"""Bridge FE model and Newmark integration against closed-form references.
+
+1. FE eigenfrequencies vs analytical f_n (modes 1-5).
+2. Moving constant force vs the series solution (physics-notes §6).
+4. Apparent frequency of mode 5 in free vibration vs Newmark's period error formula.
+7. A vehicle parked at midspan deflects the bridge by P L³ / 48 E I.
+"""
+import numpy as np
+import pytest
+
+from conftest import PAPER_BRIDGE, PAPER_FREQUENCIES, SineProfile
+from vbi_ros.physics.beam import Bridge, analytical_frequencies, hermite_shape_functions
+from vbi_ros.physics.vbi import VbiStepper
+from vbi_ros.physics.road import SmoothRoad as Flat
+from vbi_ros.physics.vehicle import Vehicle
+
+E, I, MBAR, L = 27.5e9, 0.175, 1000.0, 30.0
+
+
+def test_fe_frequencies_match_analytical(paper_bridge):
+    """40 consistent-mass Hermitian elements: f_1..f_5 within 0.01 % of (n²π/2L²)√(EI/m̄)."""
+    fe = paper_bridge.frequencies(5)
+    exact = analytical_frequencies(L, E, I, MBAR, 5)
+    np.testing.assert_allclose(exact, PAPER_FREQUENCIES, rtol=2e-5)  # the notes' numbers
+    np.testing.assert_allclose(fe, exact, rtol=1e-4)
+    assert np.all(fe >= exact * (1 - 1e-12))  # consistent mass: Rayleigh-Ritz upper bounds
+
+
+def test_large_mesh_uses_sparse_eigensolver_consistently():
+    b = Bridge(**{**PAPER_BRIDGE, "elements": 400})
+    np.testing.assert_allclose(b.frequencies(5), analytical_frequencies(L, E, I, MBAR, 5), rtol=1e-7)
+
+
+def test_shape_functions_interpolate_cubic_exactly():
+    """Hermitian cubics reproduce any cubic w(s) from end values and slopes, and its derivatives."""
+    l = 0.75
+    w = lambda s: 0.3 - 1.2 * s + 0.7 * s**2 + 2.1 * s**3
+    dw = lambda s: -1.2 + 1.4 * s + 6.3 * s**2
+    d2w = lambda s: 1.4 + 12.6 * s
+    q = np.array([w(0), dw(0), w(l), dw(l)])
+    xi = np.linspace(0, 1, 11)
+    n, d1, d2 = hermite_shape_functions(xi, l)
+    np.testing.assert_allclose(n @ q, w(xi * l), atol=1e-12)
+    np.testing.assert_allclose(d1 @ q, dw(xi * l), atol=1e-12)
+    np.testing.assert_allclose(d2 @ q, d2w(xi * l), atol=1e-12)
+
+
+def moving_force_series(x, t, P, v, terms=50):
+    """Midspan deflection under a force P (downward) moving at v (physics-notes §6), m."""
+    n = np.arange(1, terms + 1)[:, None]
+    wn = (n * np.pi / L) ** 2 * np.sqrt(E * I / MBAR)
+    sn = n * np.pi * v / (L * wn)
+    amp = 2 * P * L**3 / (np.pi**4 * E * I * n**4 * (1 - sn**2))
+    return -(amp * np.sin(n * np.pi * x / L) * (np.sin(n * np.pi * v * t / L) - sn * np.sin(wn * t))).sum(0)
+
+
+@pytest.mark.parametrize("speed", [5.0, 20.0])
+def test_moving_constant_force_matches_series_solution(paper_bridge, speed):
+    """A sprung mass on a 1 N/m spring is a constant force m_v g to ~1e-7 (its body barely
+    moves); its midspan deflection over the whole crossing matches the 50-term series
+    within 0.3 % of the peak deflection."""
+    m = 1650.0
+    veh = Vehicle("sprung_mass", m, 0.0, 1.0, 0.0, 0.0, speed, 0.0)
+    st = VbiStepper(paper_bridge, veh, Flat(), time_step=1e-3, substeps=2)
+    r = st.run()
+    ref = moving_force_series(L / 2, r["t"], m * 9.81, speed)
+    peak = np.abs(ref).max()
+    assert peak > 1.5e-3
+    assert np.abs(r["bridge_mid_disp"] - ref).max() < 3e-3 * peak
+    # and the contact force stays the weight
+    np.testing.assert_allclose(r["contact_force"], m * 9.81, rtol=1e-6)
+
+
+def _mode5_free_vibration(bridge, substeps, duration=1.0):
+    """Midspan free vibration starting from the FE mode-5 shape; vehicle far off the bridge."""
+    import scipy.linalg
+
+    w2, phi = scipy.linalg.eigh(bridge.stiffness.toarray(), bridge.mass.toarray(), subset_by_index=[4, 4])
+    veh = Vehicle("sprung_mass", 1500.0, 0.0, 170e3, 0.0, 0.0, 5.0, -1000.0)
+    st = VbiStepper(bridge, veh, Flat(), time_step=1e-3, substeps=substeps, duration=duration)
+    n = bridge.n_dof
+    st.u[:n] = phi[:, 0]
+    st.acc[:n] = -w2[0] * phi[:, 0]
+    r = st.run()
+    return r["t"], r["bridge_mid_disp"], np.sqrt(w2[0])
+
+
+def _zero_crossing_frequency(t, y):
+    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)
+    tz = t[s] - y[s] * (t[s + 1] - t[s]) / (y[s + 1] - y[s])
+    return (tz.size - 1) / (2 * (tz[-1] - tz[0]))
+
+
+def test_newmark_period_error_of_mode5(paper_bridge):
+    """At 1 sub-step mode 5 oscillates at (2/Δt)·arctan(ωΔt/2)/2π (−2.86 % at Δt = 1 ms,
+    physics-notes §1), within 0.05 %; more sub-steps approach the true frequency."""
+    errors = []
+    for sub in (1, 2, 4, 8):
+        t, y, omega = _mode5_free_vibration(paper_bridge, sub)
+        f_apparent = _zero_crossing_frequency(t, y)
+        dt = 1e-3 / sub
+        f_newmark = (2 / dt) * np.arctan(omega * dt / 2) / (2 * np.pi)
+        assert f_apparent == pytest.approx(f_newmark, rel=5e-4)
+        errors.append(f_apparent / (omega / (2 * np.pi)) - 1)
+    assert errors[0] == pytest.approx(-0.0286, abs=0.001)
+    assert all(abs(b) < abs(a) for a, b in zip(errors, errors[1:]))
+    assert abs(errors[-1]) < 0.001
+
+
+@pytest.mark.parametrize("model", ["sprung_mass", "two_mass", "wheel_two_mass"])
+def test_parked_vehicle_static_deflection(model):
+    """v → 0 at midspan, damped bridge and suspension: the midspan settles at PL³/48EI
+    (1.892 mm for 1650 kg, physics-notes §1) within 0.1 %, the body with it, and the
+    contact force equals the weight."""
+    bridge = Bridge(**{**PAPER_BRIDGE, "damping_ratio": 0.1})
+    veh = Vehicle(model, 1500.0, 150.0, 170e3, 0.7, 0.3, 1e-9, L / 2)
+    st = VbiStepper(bridge, veh, Flat(), time_step=1e-3, substeps=1, duration=15.0)
+    r = st.run()
+    p = veh.total_mass * 9.81
+    static = -p * L**3 / (48 * E * I)
+    if model != "sprung_mass":
+        assert static == pytest.approx(-1.892e-3, rel=1e-3)
+    assert r["bridge_mid_disp"][-1] == pytest.approx(static, rel=1e-3)
+    assert r["body_disp"][-1] == pytest.approx(static, rel=1e-3)
+    # mean over the last second: with one sub-step, average-acceleration Newmark keeps a
+    # small Nyquist-rate ripple of the stiff axle-on-deck mode excited by the sudden load
+    assert r["contact_force"][-1000:].mean() == pytest.approx(p, rel=1e-4)

@@ -1,0 +1,116 @@
+"""Configuration: the shipped files load, bad values are refused clearly, the CLI writes
+what the issue specifies.  (8. Bad configuration gets clear errors.)"""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vbi_ros.params import ParameterError, load_parameter_file
+from vbi_ros.scenario import BRIDGE_SIM_SCHEMA
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "config").glob("*.yaml"))
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "vbi_ros.simulate_cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def write(tmp_path, body, name="c.yaml"):
+    p = tmp_path / name
+    p.write_text("bridge_sim:\n  ros__parameters:\n" + "".join("    " + l + "\n" for l in body.splitlines()))
+    return p
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_shipped_configs_load(path):
+    p = load_parameter_file(path, BRIDGE_SIM_SCHEMA)
+    assert p["vehicle.model"] in ("sprung_mass", "two_mass", "wheel_two_mass")
+
+
+def test_paper_configs_are_the_papers_cases():
+    ident = load_parameter_file(ROOT / "config/paper.yaml", BRIDGE_SIM_SCHEMA)
+    verif = load_parameter_file(ROOT / "config/paper_verification.yaml", BRIDGE_SIM_SCHEMA)
+    for p in (ident, verif):
+        assert (p["bridge.length"], p["bridge.elastic_modulus"], p["bridge.second_moment_of_area"],
+                p["bridge.mass_per_length"], p["bridge.elements"]) == (30.0, 27.5e9, 0.175, 1000.0, 40)
+        assert (p["vehicle.sprung_mass"], p["vehicle.unsprung_mass"], p["vehicle.suspension_stiffness"],
+                p["vehicle.wheel_radius"], p["vehicle.speed"]) == (1500.0, 150.0, 170e3, 0.3, 5.0)
+        assert p["vehicle.model"] == "wheel_two_mass"
+    assert ident["vehicle.damping_ratio"] == 0.2 and ident["road.profile"] == "iso8608"
+    assert verif["vehicle.damping_ratio"] == 0.0 and verif["road.profile"] == "smooth"
+    assert verif["bridge.damping_ratio"] == 0.0 and verif["solver.time_step"] == 0.001
+
+
+@pytest.mark.parametrize("line,name,words", [
+    ("vehicle: {sprung_mass: -1500.0}", "vehicle.sprung_mass", ["-1500.0", "(0, inf) kg"]),
+    ("vehicle: {wheel_radius: -0.1}", "vehicle.wheel_radius", ["-0.1", "[0, 5] m"]),
+    ("vehicle: {speed: 5}", "vehicle.speed", ["5", "5.0"]),
+    ("vehicle: {model: truck}", "vehicle.model", ["truck", "wheel_two_mass"]),
+    ("bridge: {elements: 40.0}", "bridge.elements", ["40.0", "integer"]),
+    ("bridge: {lenght: 30.0}", "bridge.lenght", ["unknown", "bridge.length"]),
+    ("solver: {time_step: 0.01}", "solver.time_step", ["0.01", "mode 5", "95.7"]),
+    ("road: {profile: iso8608, min_wavenumber: 3.0, max_wavenumber: 2.0}", "road.max_wavenumber", ["2.0"]),
+    ("road: {profile: file, file: /nonexistent.csv}", "road.file", ["/nonexistent.csv", "not found"]),
+    ("road: {iso_class: Z}", "road.iso_class", ["'Z'", "'A'"]),
+    ("vehicle: {contact_moment: 1}", "vehicle.contact_moment", ["true or false"]),
+])
+def test_bad_values_are_refused_with_name_value_and_range(tmp_path, line, name, words):
+    path = write(tmp_path, line)
+    with pytest.raises(ParameterError) as err:
+        load_parameter_file(path, BRIDGE_SIM_SCHEMA)
+    assert err.value.name == name
+    msg = str(err.value)
+    assert name in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_cli_bad_config_exits_nonzero_with_clear_message(tmp_path):
+    path = write(tmp_path, "vehicle: {sprung_mass: -1500.0}")
+    res = cli(path, "--out", tmp_path / "r.npz")
+    assert res.returncode == 2
+    assert "vehicle.sprung_mass" in res.stderr and "-1500.0" in res.stderr and "(0, inf)" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "r.npz").exists()
+    res = cli(path, "--out", tmp_path / "r.npz", "--set", "vehicle.sprung_mass=1500.0", "--set", "gravty=1.0")
+    assert res.returncode == 2 and "gravty" in res.stderr and "gravity" in res.stderr
+    res = cli(tmp_path / "missing.yaml", "--out", tmp_path / "r.npz")
+    assert res.returncode == 2 and "missing.yaml" in res.stderr and "Traceback" not in res.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bridge_sim:\n  ros__parameters:\n    bridge: [1, 2\n")
+    res = cli(bad, "--out", tmp_path / "r.npz")
+    assert res.returncode == 2 and "YAML" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_yaml_is_parsed_safely(tmp_path):
+    path = tmp_path / "evil.yaml"
+    path.write_text("bridge_sim:\n  ros__parameters:\n    road: {file: !!python/object/apply:os.system ['touch x']}\n")
+    with pytest.raises(ParameterError):
+        load_parameter_file(path, BRIDGE_SIM_SCHEMA)
+
+
+def test_cli_writes_the_specified_arrays(tmp_path):
+    out = tmp_path / "r.npz"
+    res = cli(ROOT / "config/paper_verification.yaml", "--out", out, "--set", "vehicle.speed=10",
+              "--set", "bridge.elements=20")
+    assert res.returncode == 0, res.stderr
+    assert "bridge frequencies" in res.stdout and "wall" in res.stdout
+    r = np.load(out)
+    n = int(np.floor(30.0 / 10.0 / 1e-3 + 1e-9)) + 1
+    for name in ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
+                 "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc"):
+        assert r[name].shape == (n,), name
+        assert np.all(np.isfinite(r[name])), name
+    assert r["t"][0] == 0.0
+    np.testing.assert_allclose(np.diff(r["t"]), 1e-3, rtol=1e-9)
+    np.testing.assert_allclose(r["x_center"], 10.0 * r["t"], atol=1e-9)
+    assert r["bridge_frequencies"].shape == (5,)
+    assert json.loads(str(r["parameters"]))["vehicle.speed"] == 10.0
+    # existing output is not overwritten silently
+    res = cli(ROOT / "config/paper_verification.yaml", "--out", out)
+    assert res.returncode == 2 and "exists" in res.stderr

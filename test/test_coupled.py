@@ -1,0 +1,108 @@
+"""Coupled vehicle-bridge integration against an independent solution.
+
+Reference: the bridge in modal coordinates (analytic modes sin(nπx/L), 12 modes) plus the
+vehicle, integrated by scipy's DOP853 at rtol 1e-9.  Same physics (Eqs. 22.1-22.5 with
+point contact), different discretisation in space (modes vs. finite elements) and time
+(adaptive Runge-Kutta vs. Newmark), so agreement checks the FE assembly, the coupling
+terms (2v m_u N N'^T, v² m_u N N''^T, the road input) and the banded solver together.
+"""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from conftest import PAPER_BRIDGE, SineProfile
+from vbi_ros.physics.beam import Bridge
+from vbi_ros.physics.vbi import VbiStepper
+from vbi_ros.physics.road import SmoothRoad as Flat
+from vbi_ros.physics.vehicle import Vehicle
+
+E, I, MBAR, L = 27.5e9, 0.175, 1000.0, 30.0
+G = 9.81
+
+
+def modal_reference(vehicle: Vehicle, road, t_eval, modes=12):
+    """Body displacement/acceleration and midspan deflection by modal superposition."""
+    n = np.arange(1, modes + 1)
+    wn = (n * np.pi / L) ** 2 * np.sqrt(E * I / MBAR)
+    mn = MBAR * L / 2
+    mv, mu = vehicle.sprung_mass, vehicle.axle_mass
+    cv, kv, v, x0 = vehicle.suspension_damping, vehicle.suspension_stiffness, vehicle.speed, vehicle.start_position
+
+    def road_at(x):
+        xa = np.array([x])
+        return road.height(xa)[0], road.slope(xa)[0], road.curvature(xa)[0]
+
+    def shapes(x):
+        if not 0.0 <= x <= L:
+            z = np.zeros(modes)
+            return z, z, z
+        k = n * np.pi / L
+        return np.sin(k * x), k * np.cos(k * x), -k * k * np.sin(k * x)
+
+    def accelerations(t, y):
+        qv, dqv, Y, dY = y[0], y[1], y[2:2 + modes], y[2 + modes:]
+        x = x0 + v * t
+        phi, dphi, ddphi = shapes(x)
+        r, dr, ddr = road_at(x)
+        qu = phi @ Y + r
+        dqu = phi @ dY + v * (dphi @ Y) + v * dr
+        ddqv = (-cv * (dqv - dqu) - kv * (qv - qu)) / mv
+        # (m_n I + m_u φφ^T) Ÿ = b with b = −φ[(m_v+m_u)g + m_v q̈_v + m_u(2vφ'·Ẏ + v²φ''·Y + v² r'')]
+        # − m_n ω² Y, solved by the Sherman-Morrison formula
+        known = (mv + mu) * G + mv * ddqv + mu * (2 * v * (dphi @ dY) + v * v * (ddphi @ Y) + v * v * ddr)
+        b = -phi * known - mn * wn**2 * Y
+        ddY = b / mn - phi * (mu * (phi @ b) / mn**2) / (1 + mu * (phi @ phi) / mn)
+        return ddqv, ddY
+
+    def rhs(t, y):
+        ddqv, ddY = accelerations(t, y)
+        return np.concatenate([[y[1], ddqv], y[2 + modes:], ddY])
+
+    y0 = np.zeros(2 + 2 * modes)
+    y0[0] = road.height(np.array([x0]))[0]
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="DOP853", t_eval=t_eval, rtol=1e-9, atol=1e-12)
+    assert sol.success
+    body_acc = np.array([accelerations(t, y)[0] for t, y in zip(sol.t, sol.y.T)])
+    mid = np.sin(n * np.pi / 2) @ sol.y[2:2 + modes]
+    return sol.y[0], body_acc, mid
+
+
+CASES = [
+    ("sprung_mass", 0.0, Flat()),
+    ("sprung_mass", 0.2, SineProfile(0.001, 2.0)),
+    ("two_mass", 0.0, Flat()),
+    ("two_mass", 0.2, SineProfile(0.001, 2.0)),
+]
+
+
+@pytest.mark.parametrize("model,zeta,road", CASES, ids=lambda c: getattr(c, "__name__", type(c).__name__)
+                         if not isinstance(c, (str, float)) else str(c))
+def test_coupled_matches_modal_solve_ivp(model, zeta, road):
+    """Midspan deflection, body displacement and body acceleration over the crossing agree
+    with the modal reference within 1 % of each signal's peak (FE at 4 sub-steps)."""
+    bridge = Bridge(**PAPER_BRIDGE)
+    veh = Vehicle(model, 1500.0, 150.0, 170e3, zeta, 0.0, 5.0, 0.0)
+    st = VbiStepper(bridge, veh, road, time_step=1e-3, substeps=4)
+    r = st.run()
+    t = r["t"][::10]
+    body, body_acc, mid = modal_reference(veh, road, t)
+    for name, ref in (("bridge_mid_disp", mid), ("body_disp", body), ("body_acc", body_acc)):
+        got = r[name][::10]
+        err = np.abs(got - ref).max() / np.abs(ref).max()
+        assert err < 0.01, f"{name}: max error {err:.2%} of peak"
+
+
+def test_banded_solver_equals_dense_paper_matrices():
+    """The banded Sherman-Morrison step solves exactly the paper's matrix form
+    (Eqs. 22.6-22.10 assembled densely), for the wheel model with Δx terms on a rough road."""
+    from vbi_ros.physics.road import Iso8608Road
+
+    bridge = Bridge(**{**PAPER_BRIDGE, "elements": 10, "damping_ratio": 0.02})
+    road = Iso8608Road("C", 3, 0.01, 10.0, 200)
+    veh = Vehicle("wheel_two_mass", 1500.0, 150.0, 170e3, 0.2, 0.3, 10.0, -1.0)
+    kw = dict(time_step=1e-3, substeps=2, duration=1.0)
+    fast = VbiStepper(bridge, veh, road, **kw).run()
+    dense = VbiStepper(bridge, veh, road, method="dense", **kw).run()
+    for name in ("body_acc", "axle_acc", "bridge_mid_disp", "contact_force"):
+        scale = np.abs(dense[name]).max()
+        np.testing.assert_allclose(fast[name], dense[name], atol=1e-9 * scale, err_msg=name)

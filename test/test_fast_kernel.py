@@ -1,0 +1,312 @@
+"""The numba kernel ``vbi_ros.physics._fast.advance_steps`` against ``VbiStepper._step``.
+
+The kernel is driven from a ``VbiStepper``'s own tables and state (it is not wired into
+``vbi.py`` here), and compared step by step with the numpy/LAPACK path:
+
+* *one-step* check: at every internal step the kernel starts from the numpy state, so
+  any difference in the equations shows up at once (agreement to ~1e-13);
+* *free-running* check: kernel and numpy each integrate the whole crossing on their
+  own.  The two differ only in BLAS/LAPACK summation order, but round-off is amplified
+  by the undamped high-frequency modes of the average-acceleration scheme (a 1e-15
+  relative perturbation of the numpy path's own initial state gives the same spread:
+  ~1e-11 in displacements for 40 elements, ~1e-9 for 160), hence the per-size
+  tolerances below.
+
+``pytest -s`` also prints µs/step for the numpy path and the kernel.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+numba = pytest.importorskip("numba")
+
+from scipy.linalg import blas, lapack  # noqa: E402
+
+from vbi_ros.physics._fast import (  # noqa: E402
+    advance_steps, fast_available, pbtrs_upper, pbtrs_upper2, sbmv_upper, stepper_arguments)
+from vbi_ros.physics.beam import BANDWIDTH, Bridge  # noqa: E402
+from vbi_ros.physics.vbi import VbiStepper  # noqa: E402
+from vbi_ros.physics.vehicle import Vehicle  # noqa: E402
+
+
+class Sine:
+    """Minimal road object: r(x) = a sin(2πx/λ) with exact slope and curvature."""
+
+    def __init__(self, a, lam):
+        self.a, self.k = a, 2 * np.pi / lam
+
+    def height(self, x):
+        return self.a * np.sin(self.k * x)
+
+    def slope(self, x):
+        return self.a * self.k * np.cos(self.k * x)
+
+    def curvature(self, x):
+        return -self.a * self.k**2 * np.sin(self.k * x)
+
+
+class Flat(Sine):
+    """Perfectly smooth road."""
+
+    def __init__(self):
+        super().__init__(0.0, 1.0)
+
+
+def make_stepper(elements=40, bridge_zeta=0.0, vehicle_zeta=0.0, road=None, start=0.0,
+                 duration=0.0, substeps=1):
+    b = Bridge(30.0, 27.5e9, 0.175, 1000.0, elements, bridge_zeta)
+    veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, vehicle_zeta, 0.3, 5.0, start)
+    return VbiStepper(b, veh, road if road is not None else Flat(), time_step=1e-3,
+                      substeps=substeps, duration=duration, method="banded")
+
+
+def kernel_state(st):
+    """Copies of a stepper's state in the kernel's layout."""
+    return np.array([st.qv, st.vv, st.av]), st.u.copy(), st.vel.copy(), st.acc.copy()
+
+
+QUANTITIES = ("qv", "vv", "av", "u", "vel", "acc", "mid_disp", "mid_acc")
+
+
+def snapshot(st, state, u, vel, acc):
+    """The compared quantities: body state, all bridge DOFs and the midspan sensor."""
+    md, mn = st._mid[0], st._mid[1]
+    return dict(qv=state[0], vv=state[1], av=state[2], u=u, vel=vel, acc=acc,
+                mid_disp=mn @ u[md], mid_acc=mn @ acc[md])
+
+
+def compare_crossing(st):
+    """Integrate the whole pass both ways; max errors relative to each quantity's peak.
+
+    Returns (free-running errors, one-step errors), dicts over QUANTITIES.  The
+    free-running kernel is called once per sensor sample with ``count = substeps``, as
+    ``advance`` would; the one-step kernel starts every internal step from the numpy state.
+    """
+    args = stepper_arguments(st)
+    free = kernel_state(st)
+    err_free = dict.fromkeys(QUANTITIES, 0.0)
+    err_local = dict.fromkeys(QUANTITIES, 0.0)
+    scale = dict.fromkeys(QUANTITIES, 0.0)
+
+    def accumulate(err, ref, got):
+        for q in QUANTITIES:
+            err[q] = max(err[q], float(np.max(np.abs(got[q] - ref[q]))))
+
+    for sample in range(st.n_samples - 1):
+        for _ in range(st.substeps):
+            local = kernel_state(st)
+            advance_steps(st.k, 1, *local, *args)
+            st._step()
+            ref = snapshot(st, np.array([st.qv, st.vv, st.av]), st.u, st.vel, st.acc)
+            for q in QUANTITIES:
+                scale[q] = max(scale[q], float(np.max(np.abs(ref[q]))))
+            accumulate(err_local, ref, snapshot(st, *local))
+        advance_steps(sample * st.substeps, st.substeps, *free, *args)
+        accumulate(err_free, ref, snapshot(st, *free))
+    assert st.k == st.n_steps
+    return ({q: err_free[q] / scale[q] for q in QUANTITIES},
+            {q: err_local[q] / scale[q] for q in QUANTITIES})
+
+
+# Relative tolerances (error / peak of the quantity over the crossing).  Observed values
+# are ~10-30x smaller; accelerations (a0 Δu − a2 v − a3 a, a0 = 4/Δt²) and 160 elements
+# (stiffer rotation modes, cond(K̂) ∝ 1/l⁴) carry the most round-off, for the numpy path
+# itself as much as for the kernel (a 1-ulp perturbation of the numpy input gives the
+# same spread).
+_DISP = ("qv", "u", "mid_disp")
+_ACC = ("acc", "mid_acc")
+FREE_SMALL = dict(dict.fromkeys(_DISP, 1e-10), vv=1e-9, vel=1e-8, av=1e-8, **dict.fromkeys(_ACC, 1e-6))
+FREE_160 = dict(dict.fromkeys(_DISP, 3e-8), vv=3e-8, vel=1e-6, av=3e-8, **dict.fromkeys(_ACC, 1e-5))
+STEP_SMALL = dict(dict.fromkeys(_DISP, 1e-13), vv=3e-12, vel=1e-9, av=1e-9, **dict.fromkeys(_ACC, 1e-7))
+STEP_160 = dict(dict.fromkeys(_DISP, 2e-11), vv=1e-11, vel=1e-7, av=1e-9, **dict.fromkeys(_ACC, 1e-5))
+
+
+def check(st, free_tol=FREE_SMALL, step_tol=STEP_SMALL):
+    free, local = compare_crossing(st)
+    print(f"\n{st.bridge.elements:4d} el free: " + " ".join(f"{q}={free[q]:.1e}" for q in QUANTITIES))
+    print(f"{st.bridge.elements:4d} el step: " + " ".join(f"{q}={local[q]:.1e}" for q in QUANTITIES))
+    for q in QUANTITIES:
+        assert local[q] <= step_tol[q], ("one step", q, local[q])
+        assert free[q] <= free_tol[q], ("whole crossing", q, free[q])
+
+
+# ------------------------------------------------------------------ building blocks
+def test_fast_available():
+    assert fast_available() is True
+
+
+def ref_dsbmv_upper(k, alpha, a, x, y):
+    """Reference BLAS dsbmv, UPLO='U', INCX=INCY=1, BETA=1: a literal transcription."""
+    n = a.shape[1]
+    for j in range(n):
+        temp1 = alpha * x[j]
+        temp2 = 0.0
+        l = k - j
+        for i in range(max(0, j - k), j):
+            y[i] = y[i] + temp1 * a[l + i, j]
+            temp2 = temp2 + a[l + i, j] * x[i]
+        y[j] = y[j] + temp1 * a[k, j] + alpha * temp2
+
+
+def ref_dpbtrs_upper(k, a, x):
+    """Reference LAPACK dpbtrs, UPLO='U': dtbsv('U','T','N') then dtbsv('U','N','N')."""
+    n = a.shape[1]
+    for j in range(n):
+        temp = x[j]
+        l = k - j
+        for i in range(max(0, j - k), j):
+            temp = temp - a[l + i, j] * x[i]
+        x[j] = temp / a[k, j]
+    for j in range(n - 1, -1, -1):
+        if x[j] != 0.0:
+            l = k - j
+            x[j] = x[j] / a[k, j]
+            temp = x[j]
+            for i in range(j - 1, max(0, j - k) - 1, -1):
+                x[i] = x[i] - temp * a[l + i, j]
+
+
+def random_band(n, rng, u=BANDWIDTH):
+    """A random SPD band matrix (dense) and its upper banded storage."""
+    dense = rng.standard_normal((n, n))
+    band = np.triu(np.tril(dense + dense.T, u), -u) + (4 * u + 2) * np.eye(n)
+    ab = np.zeros((u + 1, n))
+    for k in range(min(u, n - 1) + 1):
+        ab[u - k, k:] = np.diagonal(band, k)
+    return band, ab
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 40])
+def test_banded_blocks(n):
+    """Bit-identical to reference BLAS/LAPACK loops; equal to scipy's to round-off."""
+    rng = np.random.default_rng(n)
+    u = BANDWIDTH
+    band, ab = random_band(n, rng)
+    x = rng.standard_normal(n + 1)  # one extra "ground" entry, as in the stepper
+    # mat-vec, BETA = 0 and BETA = 1
+    y = np.zeros(n + 1)
+    sbmv_upper(1.0, ab, x, y)
+    ref = np.zeros(n + 1)
+    ref_dsbmv_upper(u, 1.0, ab, x, ref)
+    assert np.array_equal(y, ref) and y[n] == 0.0
+    np.testing.assert_allclose(y[:n], blas.dsbmv(u, 1.0, ab, x), rtol=1e-13, atol=1e-13)
+    y0 = rng.standard_normal(n)
+    y, ref = y0.copy(), y0.copy()
+    sbmv_upper(0.7, ab, x, y)
+    ref_dsbmv_upper(u, 0.7, ab, x, ref)
+    assert np.array_equal(y, ref)
+    np.testing.assert_allclose(y, blas.dsbmv(u, 0.7, ab, x, beta=1.0, y=y0.copy()), rtol=1e-13, atol=1e-13)
+    # Cholesky solves, one and two columns
+    chol, info = lapack.dpbtrf(ab)
+    assert info == 0
+    chol = np.ascontiguousarray(chol)
+    z = rng.standard_normal(n + 1)
+    x[min(1, n - 1)] = 0.0  # exercise the reference's zero-skip
+    ref_x, ref_z = x.copy(), z.copy()
+    ref_dpbtrs_upper(u, chol, ref_x)
+    ref_dpbtrs_upper(u, chol, ref_z)
+    sol = x.copy()
+    pbtrs_upper(chol, sol)
+    assert np.array_equal(sol, ref_x) and sol[n] == x[n]
+    s1, s2 = x.copy(), z.copy()
+    pbtrs_upper2(chol, s1, s2)
+    assert np.array_equal(s1, ref_x) and np.array_equal(s2, ref_z)
+    lap, info = lapack.dpbtrs(chol, np.stack([x[:n], z[:n]], axis=1))
+    assert info == 0
+    np.testing.assert_allclose(np.stack([s1[:n], s2[:n]], axis=1), lap, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(band @ s1[:n], x[:n], rtol=1e-10, atol=1e-12)
+
+
+def test_wrong_bandwidth_is_rejected():
+    with pytest.raises(ValueError):
+        sbmv_upper(1.0, np.ones((3, 5)), np.ones(6), np.zeros(6))
+
+
+def test_step_range_is_checked():
+    st = make_stepper(elements=4)
+    args = stepper_arguments(st)
+    with pytest.raises(ValueError):
+        advance_steps(st.n_steps, 1, *kernel_state(st), *args)
+    with pytest.raises(ValueError):
+        advance_steps(0, -1, *kernel_state(st), *args)
+
+
+# ------------------------------------------------------------------ whole crossings
+def test_undamped_smooth_road():
+    st = make_stepper(elements=40, road=Flat())
+    assert st._rb == 0.0 and st._cv == 0.0
+    check(st)
+
+
+def test_damped_bridge_and_vehicle_sine_road():
+    st = make_stepper(elements=40, bridge_zeta=0.02, vehicle_zeta=0.2, road=Sine(0.001, 2.0))
+    assert st._rb != 0.0 and st._ra != 0.0 and st._cv > 0.0
+    check(st)
+
+
+@pytest.mark.parametrize("elements, tol", [(1, (FREE_SMALL, STEP_SMALL)), (40, (FREE_SMALL, STEP_SMALL)),
+                                            (160, (FREE_160, STEP_160))])
+def test_entering_and_leaving(elements, tol):
+    st = make_stepper(elements=elements, bridge_zeta=0.02, vehicle_zeta=0.2, road=Sine(0.001, 2.0),
+                      start=-2.0, duration=8.0)
+    on = st._on_bridge
+    assert not on[0] and on.any() and not on[-1]
+    assert np.count_nonzero(np.diff(on.astype(int))) == 2  # enters once, leaves once
+    check(st, *tol)
+
+
+def test_substeps_and_single_call():
+    """count > 1 per call (substeps = 4), and the whole pass in one call."""
+    st = make_stepper(elements=20, bridge_zeta=0.02, vehicle_zeta=0.2, road=Sine(0.001, 2.0),
+                      start=-1.0, duration=3.0, substeps=4)
+    whole = kernel_state(st)
+    args = stepper_arguments(st)
+    advance_steps(0, st.n_steps, *whole, *args)
+    check(st)  # leaves st at the end of the pass
+    end = snapshot(st, np.array([st.qv, st.vv, st.av]), st.u, st.vel, st.acc)
+    got = snapshot(st, *whole)
+    for q in ("qv", "vv", "u", "vel", "mid_disp"):
+        np.testing.assert_allclose(got[q], end[q], rtol=0, atol=1e-9 * np.max(np.abs(end[q])) + 1e-300)
+
+
+# ------------------------------------------------------------------ timing (print only)
+def _best(fn, repeats=3):
+    """Smallest CPU time (process_time, robust to other load on the machine) of fn()."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def test_print_timings():
+    """µs per internal step: numpy ``_step``, kernel in one call, kernel one step per call."""
+    rows = []
+    for elements in (40, 160, 640, 2560):
+        st = make_stepper(elements=elements, bridge_zeta=0.02, vehicle_zeta=0.2, road=Sine(0.001, 2.0))
+        args = stepper_arguments(st)
+        state0 = kernel_state(st)
+        m = 1000 if elements <= 160 else 200
+
+        def numpy_steps():
+            st.reset()
+            for _ in range(m):
+                st._step()
+
+        def kernel_bulk():
+            advance_steps(0, m, *[a.copy() for a in state0], *args)
+
+        def kernel_single():
+            state = [a.copy() for a in state0]
+            for k in range(m):
+                advance_steps(k, 1, *state, *args)
+
+        rows.append((elements, *(1e6 * _best(f) / m for f in (numpy_steps, kernel_bulk, kernel_single))))
+    print("\nCPU µs per internal step (time_step 1 ms, damped bridge and vehicle)")
+    print("elements   numpy _step   kernel, one call   kernel, count=1 per call")
+    for r in rows:
+        print(f"{r[0]:8d}  {r[1]:12.1f}  {r[2]:17.2f}  {r[3]:25.2f}")

@@ -1,0 +1,175 @@
+"""The simulation's parameters (one schema) and the objects they build.
+
+``BRIDGE_SIM_SCHEMA`` is the single definition of every parameter of the vehicle-bridge
+simulation: the offline ``vbi-simulate`` CLI validates YAML files and ``--set``
+overrides with it, and the ``bridge_sim`` ROS node declares its parameters from it
+(ParameterDescriptor description, range and read-only flag come from these entries).
+Names are dotted as in the ROS 2 parameter YAML (``bridge_sim: ros__parameters:``).
+Units are SI; see docs/conventions.md.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+from .params import Parameter as P
+from .params import ParameterError, ParameterSchema
+from .physics.beam import Bridge, analytical_frequencies
+from .physics.vehicle import VEHICLE_MODELS, Vehicle
+
+__all__ = ["BRIDGE_SIM_SCHEMA", "NODE_ONLY", "REPORTED_MODES", "bridge_from_params", "vehicle_from_params",
+           "road_from_params", "stepper_from_params"]
+
+#: number of bridge modes reported (``bridge_frequencies``) and that the time step must resolve
+REPORTED_MODES = 5
+
+INF = math.inf
+
+SIMULATION_PARAMETERS = [
+    # ------------------------------------------------------------------ bridge
+    P("bridge.length", float, 30.0, "m", "Span L of the simply supported bridge",
+      0.0, 10000.0, exclusive_minimum=True),
+    P("bridge.elastic_modulus", float, 27.5e9, "Pa", "Young's modulus E of the deck",
+      0.0, None, exclusive_minimum=True),
+    P("bridge.second_moment_of_area", float, 0.175, "m^4", "Second moment of area I of the deck section",
+      0.0, None, exclusive_minimum=True),
+    P("bridge.mass_per_length", float, 1000.0, "kg/m", "Mass per unit length m̄ of the deck",
+      0.0, None, exclusive_minimum=True),
+    P("bridge.elements", int, 40, "1", "Number of Hermitian cubic beam elements", 2, 20000),
+    P("bridge.damping_ratio", float, 0.0, "1", "Rayleigh damping ratio of the bridge on modes 1 and 2",
+      0.0, 0.99),
+    # ----------------------------------------------------------------- vehicle
+    P("vehicle.model", str, "wheel_two_mass", "", "Vehicle model: sprung_mass (single mass, point "
+      "contact), two_mass (body + axle, point contact), wheel_two_mass (body + axle on a rigid wheel "
+      "of radius R following the road envelope; the paper's model)", choices=VEHICLE_MODELS),
+    P("vehicle.sprung_mass", float, 1500.0, "kg", "Body (sprung) mass m_v", 0.0, None, exclusive_minimum=True),
+    P("vehicle.unsprung_mass", float, 150.0, "kg", "Axle (unsprung) mass m_u; ignored by sprung_mass",
+      0.0, None),
+    P("vehicle.suspension_stiffness", float, 170000.0, "N/m", "Suspension stiffness k_v",
+      0.0, None, exclusive_minimum=True),
+    P("vehicle.damping_ratio", float, 0.0, "1", "Suspension damping ratio ζ = c_v / (2 √(k_v m_v))",
+      0.0, 10.0),
+    P("vehicle.wheel_radius", float, 0.3, "m", "Wheel radius R; used by wheel_two_mass only", 0.0, 5.0),
+    P("vehicle.speed", float, 5.0, "m/s", "Constant forward speed v", 0.0, 200.0, exclusive_minimum=True),
+    P("vehicle.start_position", float, 0.0, "m", "Wheel-centre position x_c at t = 0 (0 = left support)",
+      -10000.0, 10000.0),
+    P("vehicle.contact_moment", bool, True, "", "Include the contact moment M_c = f_c Δx and the Δx "
+      "terms of Eqs. (22.7)-(22.10) (wheel_two_mass only; Δx = 0 for point contact)"),
+    # -------------------------------------------------------------------- road
+    P("road.profile", str, "smooth", "", "Road roughness profile: smooth, sine, iso8608 or file",
+      choices=("smooth", "sine", "iso8608", "file")),
+    P("road.iso_class", str, "A", "", "ISO 8608 roughness class (geometric-mean G_d(n0))",
+      choices=tuple("ABCDEFGH")),
+    P("road.seed", int, 0, "1", "Seed of the random phases of the ISO 8608 profile", 0, 2**31 - 1),
+    P("road.min_wavenumber", float, 0.01, "cycles/m", "Lower limit n_min of the ISO 8608 spatial band",
+      0.0, 1000.0, exclusive_minimum=True),
+    P("road.max_wavenumber", float, 2.83, "cycles/m", "Upper limit n_max of the ISO 8608 spatial band",
+      0.0, 1000.0, exclusive_minimum=True),
+    P("road.harmonics", int, 1000, "1", "Number of harmonics of the ISO 8608 profile", 1, 200000),
+    P("road.sine_amplitude", float, 0.001, "m", "Amplitude of the sine profile", 0.0, 1.0),
+    P("road.sine_wavelength", float, 2.0, "m", "Wavelength of the sine profile", 0.0, None,
+      exclusive_minimum=True),
+    P("road.file", str, "", "", "CSV file of the profile (columns x, r in metres) for profile 'file'"),
+    # ------------------------------------------------------------------ solver
+    P("solver.time_step", float, 0.001, "s", "Sensor sampling period Δt (one output sample per Δt)",
+      0.0, 1.0, exclusive_minimum=True),
+    P("solver.substeps", int, 1, "1", "Internal Newmark steps per sensor period (removes the "
+      "integrator's period error, physics-notes §1)", 1, 1000),
+    # -------------------------------------------------------------- simulation
+    P("simulation.duration", float, 0.0, "s", "Duration of one pass; 0 = until the wheel centre leaves "
+      "the bridge", 0.0, 1.0e6),
+    P("gravity", float, 9.81, "m/s^2", "Gravitational acceleration g", 0.0, 100.0),
+]
+
+
+#: parameters of the ``bridge_sim`` node only (the offline CLI accepts and ignores them)
+NODE_PARAMETERS = [
+    P("simulation.real_time_factor", float, 1.0, "1", "Simulated seconds per wall-clock second: 1 real "
+      "time, larger is faster, 0 as fast as the reliable subscribers acknowledge (no loss)",
+      0.0, 1000.0, read_only=False),
+    P("simulation.passes", int, 1, "1", "Crossings in a row (0 = until stopped); each starts from the "
+      "initial state, sim time keeps running", 0, 10**9),
+    P("simulation.exit_when_done", bool, True, "", "Shut the node down after the last pass"),
+    P("simulation.wait_for_subscribers", int, 0, "1", "Before the first sample, wait until this many "
+      "subscribers listen to vehicle/body/imu", 0, 1000),
+    P("simulation.wait_timeout", float, 30.0, "s", "Longest wait for those subscribers (wall clock); "
+      "then start anyway", 0.0, 3600.0),
+    P("imu.noise_density", float, 0.0, "m/s^2/sqrt(Hz)", "White accelerometer noise density (one-sided); "
+      "per-sample std = density * sqrt(1 / (2 time_step)); 0 = exact", 0.0, 10.0),
+    P("imu.seed", int, 0, "1", "Seed of the accelerometer noise", 0, 2**31 - 1),
+    P("imu.body_frame_id", str, "vehicle_body", "", "frame_id of vehicle/body/imu (REP 103: z up)"),
+    P("imu.axle_frame_id", str, "vehicle_axle", "", "frame_id of vehicle/axle/imu (REP 103: z up)"),
+    P("odom.frame_id", str, "bridge", "", "frame_id of vehicle/odom: x along the bridge from the left "
+      "support"),
+    P("odom.child_frame_id", str, "base_link", "", "child_frame_id of vehicle/odom (the wheel centre)"),
+    P("odom.rate", float, 100.0, "Hz", "Rate of vehicle/odom; 0 = every sensor sample", 0.0, 100000.0),
+]
+
+#: the parameters of this schema that only the node uses
+NODE_ONLY = frozenset(p.name for p in NODE_PARAMETERS)
+
+
+def _check_consistency(v: Mapping[str, Any]) -> None:
+    """Cross-field rules: ISO band order, profile file given, time step vs modes, start."""
+    if v["road.profile"] == "iso8608" and not v["road.max_wavenumber"] > v["road.min_wavenumber"]:
+        raise ParameterError("road.max_wavenumber", v["road.max_wavenumber"],
+                             f"> road.min_wavenumber = {v['road.min_wavenumber']:g} cycles/m",
+                             "empty ISO 8608 band")
+    if v["road.profile"] == "file":
+        path = v["road.file"]
+        if not path:
+            raise ParameterError("road.file", path, "path of an existing CSV file",
+                                 "road.profile is 'file' but no file is given")
+        if not Path(path).is_file():
+            raise ParameterError("road.file", path, "path of an existing CSV file", "file not found")
+    f = analytical_frequencies(v["bridge.length"], v["bridge.elastic_modulus"],
+                               v["bridge.second_moment_of_area"], v["bridge.mass_per_length"],
+                               REPORTED_MODES)
+    dt_max = 1.0 / (2.0 * f[-1])
+    if v["solver.time_step"] >= dt_max:
+        raise ParameterError("solver.time_step", v["solver.time_step"], f"(0, {dt_max:.6g}) s",
+                             f"sampling cannot resolve bridge mode {REPORTED_MODES} "
+                             f"({f[-1]:.4g} Hz): Nyquist frequency must exceed it")
+    if v["simulation.duration"] == 0.0 and v["vehicle.start_position"] >= v["bridge.length"]:
+        raise ParameterError("vehicle.start_position", v["vehicle.start_position"],
+                             f"< bridge.length = {v['bridge.length']:g} m when simulation.duration = 0",
+                             "the wheel starts beyond the bridge")
+
+
+BRIDGE_SIM_SCHEMA = ParameterSchema("bridge_sim", SIMULATION_PARAMETERS + NODE_PARAMETERS,
+                                    [_check_consistency])
+
+
+def bridge_from_params(p: Mapping[str, Any]) -> Bridge:
+    return Bridge(length=p["bridge.length"], elastic_modulus=p["bridge.elastic_modulus"],
+                  second_moment_of_area=p["bridge.second_moment_of_area"],
+                  mass_per_length=p["bridge.mass_per_length"], elements=p["bridge.elements"],
+                  damping_ratio=p["bridge.damping_ratio"])
+
+
+def vehicle_from_params(p: Mapping[str, Any]) -> Vehicle:
+    return Vehicle(model=p["vehicle.model"], sprung_mass=p["vehicle.sprung_mass"],
+                   unsprung_mass=p["vehicle.unsprung_mass"],
+                   suspension_stiffness=p["vehicle.suspension_stiffness"],
+                   damping_ratio=p["vehicle.damping_ratio"], wheel_radius=p["vehicle.wheel_radius"],
+                   speed=p["vehicle.speed"], start_position=p["vehicle.start_position"],
+                   contact_moment=p["vehicle.contact_moment"])
+
+
+def road_from_params(p: Mapping[str, Any]):
+    from .physics.road import road_from_params as build
+
+    try:
+        return build(p)
+    except ValueError as exc:  # bad CSV content
+        raise ParameterError("road.file", p.get("road.file"), "a CSV of x, r in metres", str(exc)) from None
+
+
+def stepper_from_params(p: Mapping[str, Any], **kwargs):
+    """The :class:`~vbi_ros.physics.vbi.VbiStepper` described by validated parameters."""
+    from .physics.vbi import VbiStepper
+
+    return VbiStepper(bridge_from_params(p), vehicle_from_params(p), road_from_params(p),
+                      time_step=p["solver.time_step"], substeps=p["solver.substeps"],
+                      gravity=p["gravity"], duration=p["simulation.duration"], **kwargs)

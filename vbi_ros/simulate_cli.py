@@ -1,0 +1,115 @@
+"""``vbi-simulate``: offline vehicle-bridge simulation from a ROS 2 parameter file.
+
+    vbi-simulate CONFIG.yaml --out RESULT.npz [--set key=value ...] [--overwrite]
+
+Reads the ``bridge_sim: ros__parameters:`` section of CONFIG.yaml (the same file the
+``bridge_sim`` node takes with ``--params-file``; sections of other nodes are
+ignored), runs one pass and writes RESULT.npz with one row per sensor sample from
+t = 0 (SI units, upward positive, accelerations kinematic; docs/conventions.md):
+``t, x_center, x_contact, wheel_lift, body_disp, body_acc, axle_disp, axle_acc,
+contact_force, bridge_mid_disp, bridge_mid_acc`` and ``bridge_frequencies`` (Hz, the FE
+model's first modes), plus ``parameters`` (the resolved parameters as JSON).
+
+Exit status: 0 on success, 2 for a bad configuration (the message names the parameter,
+its value and the allowed range), 1 for other failures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .params import ParameterError, load_parameter_file
+from .scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, bridge_from_params, stepper_from_params
+
+OUTPUT_FIELDS = ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
+                 "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc")
+
+
+def simulate(params: dict) -> dict[str, np.ndarray]:
+    """Run one pass described by validated ``params``; the arrays written to the .npz."""
+    stepper = stepper_from_params(params)
+    result = stepper.run()
+    out = {name: result[name] for name in OUTPUT_FIELDS}
+    out["bridge_frequencies"] = stepper.bridge.frequencies(REPORTED_MODES)
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="vbi-simulate", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("config", help="ROS 2 parameter YAML file with a 'bridge_sim' section")
+    ap.add_argument("--out", required=True, help="output .npz file")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one parameter, e.g. --set vehicle.speed=10.0 (repeatable)")
+    ap.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
+    ap.add_argument("--quiet", action="store_true", help="print nothing on success")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        out = out.with_suffix(out.suffix + ".npz") if out.suffix else out.with_suffix(".npz")
+    try:
+        params = load_parameter_file(args.config, BRIDGE_SIM_SCHEMA, args.overrides)
+    except ParameterError as exc:
+        print(f"vbi-simulate: configuration error: {exc}", file=sys.stderr)
+        return 2
+    if out.exists() and not args.overwrite:
+        print(f"vbi-simulate: {out} exists; pass --overwrite to replace it", file=sys.stderr)
+        return 2
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        result = simulate(params)
+        wall = time.perf_counter() - start
+        tmp = out.with_name(out.name + ".partial.npz")
+        np.savez(tmp, parameters=json.dumps(params), **result)
+        tmp.replace(out)
+    except ParameterError as exc:
+        print(f"vbi-simulate: configuration error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(summary(params, result, wall, out))
+    return 0
+
+
+def summary(params: dict, r: dict[str, np.ndarray], wall: float, out: Path) -> str:
+    """Short text summary: model frequencies, peak responses, wall time."""
+    from .physics.beam import analytical_frequencies
+
+    fa = analytical_frequencies(params["bridge.length"], params["bridge.elastic_modulus"],
+                                params["bridge.second_moment_of_area"], params["bridge.mass_per_length"],
+                                REPORTED_MODES)
+    sim_time = float(r["t"][-1])
+    lines = [
+        f"vbi-simulate: {params['vehicle.model']} at {params['vehicle.speed']:g} m/s, road "
+        f"{params['road.profile']}"
+        + (f" class {params['road.iso_class']}" if params["road.profile"] == "iso8608" else "")
+        + f", Δt = {params['solver.time_step']:g} s × 1/{params['solver.substeps']}",
+        "bridge frequencies (Hz):  mode   FE model   analytical",
+    ]
+    for i, (f, g) in enumerate(zip(r["bridge_frequencies"], fa), start=1):
+        lines.append(f"                           {i:>2}  {f:9.4f}  {g:11.4f}")
+    lines += [
+        f"peak |bridge midspan deflection| = {1e3 * np.abs(r['bridge_mid_disp']).max():.4f} mm",
+        f"peak |bridge midspan accel.|     = {np.abs(r['bridge_mid_acc']).max():.4f} m/s²",
+        f"peak |body acceleration|         = {np.abs(r['body_acc']).max():.4f} m/s²",
+        f"peak |axle acceleration|         = {np.abs(r['axle_acc']).max():.4f} m/s²",
+        f"contact force range              = {r['contact_force'].min() / 1e3:.3f} .. "
+        f"{r['contact_force'].max() / 1e3:.3f} kN",
+        f"{r['t'].size} samples over {sim_time:.3f} s simulated in {wall:.3f} s wall "
+        f"({sim_time / wall if wall > 0 else float('inf'):.1f}× real time)",
+        f"wrote {out}",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
