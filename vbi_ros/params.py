@@ -256,16 +256,12 @@ def load_parameter_file(path: str | Path, schema: ParameterSchema,
     except yaml.YAMLError as exc:
         raise ParameterError("<file>", str(path), "valid YAML", f"YAML syntax error: {exc}") from None
     values = node_section(document, schema.node_name, str(path))
-    out = schema.resolve(values)
-    extra = dict(parse_override(o) for o in overrides)
-    for name, value in extra.items():
+    for name, value in (parse_override(o) for o in overrides):
         if name not in schema.by_name:
             raise schema.unknown(name, value)
-    if extra:
-        merged = dict(out)
-        merged.update({k: schema.by_name[k].check(v, lenient=True) for k, v in extra.items()})
-        out = schema.resolve(merged, lenient=True)
-    return out
+        # command-line values may write 10 for 10.0
+        values[name] = schema.by_name[name].check(value, lenient=True)
+    return schema.resolve(values)
 
 
 def parse_override(text: str) -> tuple[str, Any]:
