@@ -1,0 +1,156 @@
+"""Helpers for cross-process ROS 2 tests (reusable by every node test).
+
+* :func:`claim_domain_id` - a ``ROS_DOMAIN_ID`` in 1..100 that no other test run on this
+  machine holds (derived from the pid, collisions resolved with ``flock`` lock files, so
+  a killed run never leaves a stale claim).
+* :func:`ros_env` - the environment for child processes: that domain id,
+  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, unbuffered Python output.
+* :func:`start_process` / :func:`start_node_module` - start a node as a separate process,
+  stdout/stderr to files (a full pipe can never block the child).
+* :func:`stop_process` - SIGINT (or another signal), wait, assert exit code 0 and no
+  Python traceback in stderr.
+* :func:`spin_until` - spin an executor until a predicate holds or a timeout expires.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+LOCK_DIR = Path(tempfile.gettempdir()) / "vbi_ros_test_domains"
+_claimed: dict[int, int] = {}   # domain id -> open lock fd (held for the process lifetime)
+
+
+def claim_domain_id() -> int:
+    """A ROS_DOMAIN_ID in 1..100, stable for this process, unique among live claimants."""
+    if _claimed:
+        return next(iter(_claimed))
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = os.getpid() % 100
+    for i in range(100):
+        domain = (start + i) % 100 + 1
+        fd = os.open(LOCK_DIR / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _claimed[domain] = fd
+        return domain
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+
+
+def ros_env(domain_id: int | None = None, extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for ROS child processes (and for this process, see :func:`apply_env`)."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(claim_domain_id() if domain_id is None else domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_STATIC_PEERS", None)
+    env.pop("ROS_LOCALHOST_ONLY", None)      # deprecated; conflicts with the range setting
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    repo = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = repo + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    if extra:
+        env.update(extra)
+    return env
+
+
+def apply_env(env: Mapping[str, str]) -> None:
+    """Put the ROS variables of ``env`` into this process (before ``rclpy.init``)."""
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        os.environ[key] = env[key]
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    os.environ.pop("ROS_STATIC_PEERS", None)
+
+
+@dataclass
+class Process:
+    popen: subprocess.Popen
+    stdout_path: Path
+    stderr_path: Path
+    args: Sequence[str]
+
+    def output(self) -> tuple[str, str]:
+        return (self.stdout_path.read_text(errors="replace"),
+                self.stderr_path.read_text(errors="replace"))
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+
+def start_process(args: Sequence[str], env: Mapping[str, str], log_dir: Path | str) -> Process:
+    log_dir = Path(log_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    stem = Path(args[0]).name + f"-{time.monotonic_ns()}"
+    out = log_dir / f"{stem}.out"
+    err = log_dir / f"{stem}.err"
+    with open(out, "wb") as fo, open(err, "wb") as fe:
+        popen = subprocess.Popen(list(args), env=dict(env), stdout=fo, stderr=fe,
+                                 stdin=subprocess.DEVNULL, start_new_session=True)
+    return Process(popen, out, err, list(args))
+
+
+def start_node_module(module: str, params: Mapping[str, object] | None, env: Mapping[str, str],
+                      log_dir: Path | str, ros_args: Sequence[str] = ()) -> Process:
+    """``python -m module --ros-args -p k:=v ...`` as a separate process."""
+    args = [sys.executable, "-m", module, "--ros-args"]
+    for key, value in (params or {}).items():
+        args += ["-p", f"{key}:={_ros_value(value)}"]
+    args += list(ros_args)
+    return start_process(args, env, log_dir)
+
+
+def _ros_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_ros_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def wait_exit(proc: Process, timeout: float) -> int:
+    try:
+        return proc.popen.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        kill(proc)
+        raise AssertionError(f"{proc.args} did not exit within {timeout} s; "
+                             f"stderr:\n{proc.output()[1]}") from None
+
+
+def kill(proc: Process) -> None:
+    """Last resort: SIGKILL the process (only this one, by pid) and reap it."""
+    if proc.alive():
+        proc.popen.send_signal(signal.SIGKILL)
+        proc.popen.wait(timeout=10)
+
+
+def stop_process(proc: Process, sig: int = signal.SIGINT, timeout: float = 10.0) -> tuple[str, str]:
+    """Send ``sig``, wait; assert a clean exit (code 0, no traceback).  Returns (out, err)."""
+    assert proc.alive(), f"process exited early with {proc.popen.returncode}:\n{proc.output()[1]}"
+    proc.popen.send_signal(sig)
+    code = wait_exit(proc, timeout)
+    out, err = proc.output()
+    assert code == 0, f"exit code {code} after {signal.Signals(sig).name}; stderr:\n{err}"
+    assert "Traceback" not in err and "Traceback" not in out, f"traceback in output:\n{err}\n{out}"
+    return out, err
+
+
+def spin_until(executor, predicate: Callable[[], bool], timeout: float, step: float = 0.02) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true (returns True) or ``timeout`` s pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return predicate()

@@ -1,0 +1,250 @@
+"""Cross-process tests of the identifier node: the node runs as a separate process; this
+process publishes synthetic Imu (1 kHz stamps, a synthetic clock, faster than real time)
+and checks what independent subscribers receive."""
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from ros_helpers import (apply_env, ros_env, spin_until, start_node_module, stop_process,  # noqa: E402
+                         wait_exit)
+
+pytestmark = pytest.mark.ros
+MODULE = "vbi_ros.identifier_node"
+FS = 1000.0
+RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ros_env()
+    apply_env(e)
+    return e
+
+
+@pytest.fixture(scope="module")
+def ros(env):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("identifier_test", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+@pytest.fixture
+def start(env, tmp_path):
+    procs = []
+
+    def _start(**params):
+        p = start_node_module(MODULE, params, env, tmp_path)
+        procs.append(p)
+        return p
+
+    yield _start
+    for p in procs:                      # tests stop their node; clean up after failures
+        if p.alive():
+            p.popen.send_signal(signal.SIGINT)
+            try:
+                p.popen.wait(timeout=10)
+            except Exception:
+                p.popen.kill()
+
+
+class Collector:
+    def __init__(self, node, msg_type, topic, qos):
+        self.msgs = []
+        self.sub = node.create_subscription(msg_type, topic, self.msgs.append, qos)
+
+
+def diag_values(msg):
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def imu(t, z):
+    m = Imu()
+    m.header.frame_id = "body"
+    sec = math.floor(t)
+    m.header.stamp.sec = int(sec)
+    m.header.stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
+    m.linear_acceleration.z = float(z)
+    return m
+
+
+def feed(node, executor, pub, samples, speed=2.0, burst=20, extra=None):
+    """Publish ``samples`` [(t, z), ...] at ``speed`` x real time (bursts of ``burst``);
+    ``extra(t)`` may publish other messages (odometry) along the way."""
+    t0 = time.monotonic()
+    for i, (t, z) in enumerate(samples):
+        pub.publish(imu(t, z))
+        if extra is not None:
+            extra(t)
+        if i % burst == burst - 1:
+            executor.spin_once(timeout_sec=0.0)
+            ahead = (i + 1) / (FS * speed) - (time.monotonic() - t0)
+            if ahead > 0:
+                time.sleep(ahead)
+
+
+def wait_connected(node, executor, pub, proc, timeout=20.0):
+    ok = spin_until(executor, lambda: pub.get_subscription_count() > 0 or not proc.alive(), timeout)
+    assert ok and proc.alive(), f"node did not come up:\n{proc.output()[1]}"
+    spin_until(executor, lambda: False, 0.5)     # let discovery settle on the node's side too
+
+
+def signal_samples(T, freqs_amps, t0=1000.0, seed=0):
+    t = t0 + np.arange(int(round(T * FS))) / FS
+    x = 9.81 + 1e-7 * np.random.default_rng(seed).standard_normal(t.size)
+    for f, a in freqs_amps:
+        x += a * np.sin(2 * np.pi * f * (t - t0) + 0.4)
+    return list(zip(t, x))
+
+
+TONES = [(6.1, 1.0), (17.3, 0.1), (42.7, 0.01)]
+
+
+def test_identifies_frequencies_and_latches_crossing_result(ros, start):
+    node, ex = ros
+    proc = start(input_timeout=0.3)
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    freqs = Collector(node, Float64MultiArray, "identification/frequencies", 50)
+    spec = Collector(node, Float64MultiArray, "identification/spectrum", 10)
+    wait_connected(node, ex, pub, proc)
+    assert spin_until(ex, lambda: node.count_publishers("/identification/frequencies") > 0, 10.0)
+    feed(node, ex, pub, signal_samples(4.0, TONES))
+    assert spin_until(ex, lambda: len(freqs.msgs) >= 8, 10.0), len(freqs.msgs)
+    last = freqs.msgs[-1]
+    assert last.layout.dim[0].label == "frequency_hz"
+    assert last.layout.dim[0].size == len(last.data)
+    assert list(last.data) == sorted(last.data)
+    for f, _ in TONES:
+        assert min(abs(np.array(last.data) - f)) / f < 2e-3, list(last.data)
+    assert spin_until(ex, lambda: len(spec.msgs) > 0, 5.0)
+    s = spec.msgs[-1]
+    assert [d.label for d in s.layout.dim] == ["row", "bin"] and s.layout.dim[0].size == 2
+    n = s.layout.dim[1].size
+    f_axis, mag = np.array(s.data[:n]), np.array(s.data[n:])
+    assert len(s.data) == 2 * n and np.all(np.diff(f_axis) > 0)
+    assert f_axis[np.argmax(mag)] == pytest.approx(6.1, abs=0.05)
+    assert mag.max() == pytest.approx(1.0, rel=0.05)
+
+    # the crossing ends after input_timeout without input; a late subscriber still gets it
+    time.sleep(1.0)
+    late = Collector(node, Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    assert spin_until(ex, lambda: len(late.msgs) > 0, 10.0), proc.output()[1]
+    result = np.array(late.msgs[-1].data)
+    assert late.msgs[-1].layout.dim[0].label == "frequency_hz"
+    assert len(result) == len(TONES), result
+    for f, _ in TONES:
+        assert min(abs(result - f)) / f < 1e-3, result
+    out, err = stop_process(proc)
+    assert "crossing 1 ended" in out + err
+
+
+def test_diagnostics_count_malformed_input(ros, start):
+    node, ex = ros
+    proc = start(input_timeout=0.3, input_reliability="reliable")
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    diags = Collector(node, DiagnosticArray, "/diagnostics", 50)
+    wait_connected(node, ex, pub, proc)
+    clean = signal_samples(2.0, [(11.0, 1.0)])
+    samples = []
+    for i, (t, z) in enumerate(clean):
+        if i in (100, 300, 500, 700, 900):
+            samples.append((t, float("nan")))           # non-finite value
+        elif i in (1000, 1100, 1200):
+            samples.append((t, z))
+            samples.append((t - 0.004, z))              # out of order
+        elif i in (1300, 1400):
+            samples.append((t, z))
+            samples.append((t, z))                      # duplicate stamp
+        else:
+            samples.append((t, z))
+    feed(node, ex, pub, samples)
+
+    # the crossing ends by input timeout; the diagnostics published then hold the totals
+    assert spin_until(ex, lambda: diags.msgs and diag_values(diags.msgs[-1]).get("crossings") == "1",
+                      10.0), [diag_values(m) for m in diags.msgs[-1:]]
+    v = diag_values(diags.msgs[-1])
+    assert diags.msgs[-1].status[0].name == "identifier: input"
+    assert (v["non_finite"], v["out_of_order"], v["duplicates"]) == ("5", "3", "2")
+    assert v["gaps"] == "5" and v["gap_samples_filled"] == "5"       # the NaN holes
+    received = int(v["samples_received"])
+    assert len(samples) - 50 <= received <= len(samples)      # discovery may eat the first few
+    assert int(v["samples_accepted"]) == received - 10
+    assert float(v["effective_rate_hz"]) == pytest.approx(FS, rel=5e-3)
+    assert diags.msgs[-1].status[0].level == DiagnosticStatus.WARN   # anomalies seen
+    assert "11.0" in v["last_crossing_frequencies_hz"]
+    stop_process(proc)
+
+
+def test_odometry_defines_the_crossing(ros, start):
+    node, ex = ros
+    proc = start(use_odometry=True, bridge_start=10.0, bridge_end=20.0, input_timeout=5.0)
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    odom_pub = node.create_publisher(Odometry, "vehicle/odom", 50)
+    late = Collector(node, Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    wait_connected(node, ex, pub, proc)
+    spin_until(ex, lambda: odom_pub.get_subscription_count() > 0, 10.0)
+    t0, v, x0 = 1000.0, 5.0, 5.0              # x = 5 m + 5 m/s: on the bridge for t0+1 .. t0+3 s
+    t = t0 + np.arange(4000) / FS
+    on = (x0 + v * (t - t0) >= 10.0) & (x0 + v * (t - t0) <= 20.0)
+    z = 9.81 + np.where(on, np.sin(2 * np.pi * 9.0 * t), np.sin(2 * np.pi * 23.0 * t))
+
+    def odom(ti):
+        k = int(round((ti - t0) * FS))
+        if k % 20 == 0:                       # 50 Hz odometry
+            m = Odometry()
+            m.header.stamp = imu(ti, 0.0).header.stamp
+            m.pose.pose.position.x = x0 + v * (ti - t0)
+            m.twist.twist.linear.x = v
+            odom_pub.publish(m)
+    feed(node, ex, pub, list(zip(t, z)), extra=odom)
+    # ends when the odometry says the vehicle left the bridge, not by the 5 s timeout
+    assert spin_until(ex, lambda: len(late.msgs) > 0, 3.0), proc.output()[1]
+    assert np.array(late.msgs[-1].data) == pytest.approx([9.0], rel=1e-3)
+    out, err = stop_process(proc)
+    assert "left the bridge" in out + err
+
+
+@pytest.mark.parametrize("params,expect", [
+    ({"window_length": -1.0}, ["window_length", "-1.0"]),
+    ({"window_lenght": 2.0}, ["window_lenght", "window_length"]),      # typo: did you mean
+    ({"exclusion_bands": [3.0]}, ["exclusion_bands"]),
+], ids=["out-of-range", "unknown", "odd-bands"])
+def test_invalid_parameter_exits_nonzero(start, params, expect):
+    proc = start(**params)
+    code = wait_exit(proc, 20.0)
+    out, err = proc.output()
+    assert code != 0
+    for text in expect:
+        assert text in out + err
+    assert "Traceback" not in out + err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_clean_shutdown_on_signal(ros, start, sig):
+    node, ex = ros
+    proc = start()
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    wait_connected(node, ex, pub, proc)
+    feed(node, ex, pub, signal_samples(0.6, [(8.0, 1.0)]))      # busy with data when stopped
+    stop_process(proc, sig)
+    node.destroy_publisher(pub)

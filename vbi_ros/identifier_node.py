@@ -1,0 +1,330 @@
+"""ROS 2 node ``identifier``: sliding-FFT bridge-frequency identification.
+
+A thin adapter over :mod:`vbi_ros.identification` (all the signal processing lives there).
+
+Subscribes
+    ``<input_topic>`` (sensor_msgs/Imu, default ``vehicle/body/imu``): ``linear_acceleration.z``
+    (REP 145: includes +9.81 m/s^2 of gravity at rest, removed by detrending) and
+    ``header.stamp`` (sample time).  QoS: keep-last ``input_depth`` (1000), volatile,
+    ``input_reliability`` (best effort by default, which also matches a reliable publisher).
+    ``<odom_topic>`` (nav_msgs/Odometry, default ``vehicle/odom``) if ``use_odometry``.
+
+Publishes
+    ``identification/frequencies`` (std_msgs/Float64MultiArray) at every hop: the
+        frequencies detected so far in the current crossing, Hz ascending,
+        ``layout.dim[0].label = "frequency_hz"``.
+    ``identification/spectrum`` (std_msgs/Float64MultiArray) at every hop: the spectrum of
+        the last ``window_length`` seconds within [f_min, f_max], a 2 x N row-major array:
+        ``dim[0]`` label ``"row"`` (size 2: row 0 = frequency in Hz, row 1 = amplitude in
+        m/s^2, a sinusoid of amplitude A reads A), ``dim[1]`` label ``"bin"`` (size N).
+    ``identification/crossing_frequencies`` (std_msgs/Float64MultiArray, reliable,
+        transient local, depth 1) at the end of each crossing: the crossing's final
+        estimate, same layout as ``identification/frequencies``; late subscribers get the
+        last one.
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at every hop and every
+        ``diagnostics_period``: samples received/accepted, non-finite, out-of-order,
+        duplicates, gaps, effective rate, crossings.
+
+Crossings
+    With ``use_odometry`` a sample belongs to the crossing while the wheel-centre position
+    (the last odometry, extrapolated to the sample stamp with twist.linear.x) lies in
+    [bridge_start, bridge_end].  Without odometry a crossing ends when no sample arrived
+    for ``input_timeout`` seconds of wall-clock time, when the stamps jump backwards by
+    more than ``restart_jump`` or have a gap longer than ``gap_fill_max``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.parameter import Parameter as RosParameter
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from vbi_ros.identification import (IDENTIFIER_NODE_SCHEMA, FloatArrayParameter, SlidingIdentifier,
+                                    config_from_parameters)
+from vbi_ros.params import Parameter, ParameterError
+
+_ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+              str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
+
+
+def _descriptor(p: Parameter) -> ParameterDescriptor:
+    unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
+    d = ParameterDescriptor(name=p.name, description=f"{p.description}{unit}",
+                            additional_constraints=f"allowed: {p.allowed()}", read_only=p.read_only)
+    if isinstance(p, FloatArrayParameter):
+        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        return d
+    d.type = _ROS_TYPES[p.type]
+    if p.type is float and (p.minimum is not None or p.maximum is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if p.minimum is None else float(p.minimum),
+            to_value=math.inf if p.maximum is None else float(p.maximum), step=0.0)]
+    elif p.type is int and (p.minimum is not None or p.maximum is not None):
+        d.integer_range = [IntegerRange(
+            from_value=-(2 ** 63) if p.minimum is None else int(p.minimum),
+            to_value=2 ** 63 - 1 if p.maximum is None else int(p.maximum), step=1)]
+    return d
+
+
+def _default(p: Parameter):
+    if isinstance(p, FloatArrayParameter) and not p.default:
+        # an empty list would be inferred as a byte array (and rclpy 7.1.6 cannot take a
+        # ParameterValue default): declare the type, set the empty default afterwards
+        return RosParameter.Type.DOUBLE_ARRAY
+    return list(p.default) if isinstance(p, FloatArrayParameter) else p.default
+
+
+def _array_msg(values, label: str) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    data = [float(v) for v in values]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=len(data))]
+    msg.data = data
+    return msg
+
+
+def _stamp(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+class Identifier(Node):
+    """Bridge-frequency identifier node (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("identifier")
+        self._values = self._declare_all()
+        config, rate = config_from_parameters(self._values)
+        self._ident = SlidingIdentifier(config, rate)
+        v = self._values
+
+        self._pub_freq = self.create_publisher(Float64MultiArray, "identification/frequencies", 10)
+        self._pub_spec = self.create_publisher(Float64MultiArray, "identification/spectrum", 10)
+        latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._pub_crossing = self.create_publisher(
+            Float64MultiArray, "identification/crossing_frequencies", latched)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+        # like qos_profile_sensor_data, but deep enough for a 1 kHz stream
+        sensor_qos = QoSProfile(
+            depth=v["input_depth"], history=HistoryPolicy.KEEP_LAST,
+            durability=DurabilityPolicy.VOLATILE,
+            reliability=(ReliabilityPolicy.RELIABLE if v["input_reliability"] == "reliable"
+                         else ReliabilityPolicy.BEST_EFFORT))
+        self.create_subscription(Imu, v["input_topic"], self._on_imu, sensor_qos)
+        self._odom = None          # (stamp, x, vx)
+        self._on_bridge = False
+        self._off_bridge = 0       # samples dropped because the odometry said off-bridge
+        if v["use_odometry"]:
+            self.create_subscription(Odometry, v["odom_topic"], self._on_odom, 50)
+
+        self._last_input = None    # steady time of the last Imu message
+        self._last_estimate = []
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(min(0.1, v["input_timeout"] / 2), self._check_timeout, clock=steady)
+        self.create_timer(v["diagnostics_period"], self._publish_diagnostics, clock=steady)
+        self.add_on_set_parameters_callback(self._validate_change)
+        self.add_post_set_parameters_callback(self._apply_change)
+        self.get_logger().info(
+            f"identifying on '{self.resolve_topic_name(v['input_topic'])}' at {rate:g} Hz, "
+            f"window {config.window_length:g} s, hop {config.hop:g} s, "
+            f"band [{config.f_min:g}, {config.f_max:g}] Hz, "
+            f"crossings by {'odometry' if v['use_odometry'] else 'input timeout'}")
+
+    # -- parameters --------------------------------------------------------------------
+    def _declare_all(self) -> dict:
+        values = {}
+        for p in IDENTIFIER_NODE_SCHEMA:
+            try:
+                value = self.declare_parameter(p.name, _default(p), _descriptor(p)).value
+            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                override = self._parameter_overrides.get(p.name)
+                if override is not None:
+                    p.check(override.value)   # raises ParameterError with the allowed range
+                raise ParameterError(p.name, getattr(override, "value", None), p.allowed(), str(exc)) from None
+            if isinstance(p, FloatArrayParameter) and value is None:
+                value = list(p.default)
+                self.set_parameters([RosParameter(p.name, RosParameter.Type.DOUBLE_ARRAY, value)])
+            values[p.name] = p.check(list(value) if isinstance(p, FloatArrayParameter) else value)
+        for name, override in (self._parameter_overrides or {}).items():
+            # rclpy silently ignores unknown -p names: a typo would go unnoticed
+            if name not in IDENTIFIER_NODE_SCHEMA.by_name and name != "use_sim_time" \
+                    and not name.startswith("qos_overrides."):
+                raise IDENTIFIER_NODE_SCHEMA.unknown(name, override.value)
+        return IDENTIFIER_NODE_SCHEMA.resolve(values)
+
+    def _validate_change(self, params) -> SetParametersResult:
+        if not hasattr(self, "_values"):          # during declaration: checked in _declare_all
+            return SetParametersResult(successful=True)
+        merged = dict(self._values)
+        try:
+            for prm in params:
+                if prm.name not in IDENTIFIER_NODE_SCHEMA.by_name:
+                    continue
+                spec = IDENTIFIER_NODE_SCHEMA[prm.name]
+                value = prm.value
+                if isinstance(spec, FloatArrayParameter):
+                    value = list(value) if value is not None else []
+                merged[prm.name] = spec.check(value)
+            IDENTIFIER_NODE_SCHEMA.resolve(merged)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_change(self, params) -> None:
+        if not hasattr(self, "_ident"):
+            return
+        for prm in params:
+            if prm.name in IDENTIFIER_NODE_SCHEMA.by_name:
+                spec = IDENTIFIER_NODE_SCHEMA[prm.name]
+                value = prm.value
+                self._values[prm.name] = spec.check(list(value) if isinstance(spec, FloatArrayParameter) else value)
+        config, _ = config_from_parameters(self._values)
+        self._ident.config = config    # only runtime (analysis) parameters can change
+        self.get_logger().info("parameters changed: " + ", ".join(p.name for p in params))
+
+    # -- input -------------------------------------------------------------------------
+    def _on_imu(self, msg: Imu) -> None:
+        self._last_input = time.monotonic()
+        t = _stamp(msg.header)
+        value = msg.linear_acceleration.z
+        if self._values["use_odometry"]:
+            on = self._is_on_bridge(t)
+            if not on:
+                self._off_bridge += 1
+                if self._on_bridge:
+                    self._on_bridge = False
+                    self._finish_crossing("left the bridge")
+                return
+            self._on_bridge = True
+        results = self._ident.push(t, value)
+        for est in self._ident.pop_completed():
+            self._publish_estimate(est, "stamp discontinuity")
+        for r in results:
+            self._publish_hop(r)
+
+    def _is_on_bridge(self, t: float) -> bool:
+        if self._odom is None or not math.isfinite(t):
+            return False
+        t_odom, x, vx = self._odom
+        dt = t - t_odom
+        if abs(dt) < 1.0 and math.isfinite(vx):
+            x += vx * dt
+        return self._values["bridge_start"] <= x <= self._values["bridge_end"]
+
+    def _on_odom(self, msg: Odometry) -> None:
+        x = msg.pose.pose.position.x
+        vx = msg.twist.twist.linear.x
+        t = _stamp(msg.header)
+        if math.isfinite(x) and math.isfinite(t):
+            self._odom = (t, x, vx if math.isfinite(vx) else 0.0)
+
+    def _check_timeout(self) -> None:
+        if self._last_input is None or not self._ident.in_crossing:
+            return
+        if time.monotonic() - self._last_input > self._values["input_timeout"]:
+            self._on_bridge = False
+            self._finish_crossing("input timeout")
+
+    # -- output ------------------------------------------------------------------------
+    def _finish_crossing(self, why: str) -> None:
+        est = self._ident.end_crossing()
+        if est is not None:
+            self._publish_estimate(est, why)
+
+    def _publish_estimate(self, est, why: str) -> None:
+        freqs = est.frequencies
+        self._last_estimate = list(freqs)
+        self.get_logger().info(
+            f"crossing {self._ident.stats.crossings} ended ({why}): {est.duration:.2f} s, "
+            f"{est.n_samples} samples{' (truncated)' if est.truncated else ''}; "
+            f"frequencies [Hz]: {', '.join(f'{f:.3f}' for f in freqs) or 'none'}")
+        self._pub_crossing.publish(_array_msg(freqs, "frequency_hz"))
+        self._publish_diagnostics()
+
+    def _publish_hop(self, r) -> None:
+        self._pub_freq.publish(_array_msg(r.frequencies, "frequency_hz"))
+        if self._values["publish_spectrum"]:
+            spec = r.window
+            n = int(spec.frequencies.size)
+            msg = Float64MultiArray()
+            msg.layout.dim = [MultiArrayDimension(label="row", size=2, stride=2 * n),
+                              MultiArrayDimension(label="bin", size=n, stride=n)]
+            msg.data = spec.frequencies.tolist() + spec.magnitude.tolist()
+            self._pub_spec.publish(msg)
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        s = self._ident.stats
+        problems = s.non_finite + s.out_of_order + s.duplicates + s.gaps
+        status = DiagnosticStatus(
+            name="identifier: input", hardware_id=self.resolve_topic_name(self._values["input_topic"]))
+        if s.received == 0:
+            status.level, status.message = DiagnosticStatus.WARN, "no input received"
+        elif problems:
+            status.level, status.message = DiagnosticStatus.WARN, (
+                f"input anomalies: {s.non_finite} non-finite, {s.out_of_order} out of order, "
+                f"{s.duplicates} duplicates, {s.gaps} gaps")
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "ok"
+        rate = s.effective_rate()
+        values = {
+            "samples_received": s.received, "samples_accepted": s.accepted,
+            "non_finite": s.non_finite, "out_of_order": s.out_of_order,
+            "duplicates": s.duplicates, "gaps": s.gaps, "gap_samples_filled": s.filled,
+            "stamp_restarts": s.restarts, "off_bridge": self._off_bridge,
+            "effective_rate_hz": f"{rate:.3f}" if math.isfinite(rate) else "nan",
+            "crossings": s.crossings,
+            "in_crossing": str(self._ident.in_crossing).lower(),
+            "crossing_record_s": f"{self._ident.record_length / self._ident.sample_rate:.3f}",
+            "last_crossing_frequencies_hz": " ".join(f"{f:.4f}" for f in self._last_estimate),
+        }
+        status.values = [KeyValue(key=k, value=str(val)) for k, val in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self._pub_diag.publish(msg)
+
+
+def main(args=None):
+    # rclpy 7.1.6 (Jazzy): rclpy.init() returns None, not a context manager, so the
+    # ``with rclpy.init(args=args):`` form of later distributions does not work here.
+    rclpy.init(args=args)
+    try:
+        node = Identifier()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("identifier").fatal(f"invalid parameter: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        # SIGTERM/SIGINT shut the context down asynchronously: a callback that was running
+        # then (publishing, or the executor building its wait set) fails with an RCLError.
+        # That is a clean shutdown; anything raised while the context is valid is not.
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
