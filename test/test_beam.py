@@ -8,7 +8,7 @@
 import numpy as np
 import pytest
 
-from conftest import PAPER_BRIDGE, PAPER_FREQUENCIES, SineProfile
+from conftest import PAPER_BRIDGE, PAPER_FREQUENCIES
 from vbi_ros.physics.beam import Bridge, analytical_frequencies, hermite_shape_functions
 from vbi_ros.physics.vbi import VbiStepper
 from vbi_ros.physics.road import SmoothRoad as Flat

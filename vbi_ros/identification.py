@@ -46,13 +46,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from scipy import fft as sp_fft
 from scipy import ndimage, signal
 
-from .params import Parameter, ParameterError, ParameterSchema
+from .params import FloatArrayParameter, Parameter, ParameterError, ParameterSchema
 
 __all__ = [
     "IDENTIFIER_NODE_SCHEMA",
@@ -78,53 +78,6 @@ _TINY = 1e-300
 # --------------------------------------------------------------------------------------
 # Parameter schema
 # --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FloatArrayParameter(Parameter):
-    """A ``double[]`` parameter (ROS 2 ``double_array``).
-
-    ``minimum``/``maximum`` bound every element; ``pairs`` requires an even length
-    (a flat list of ``[lo, hi]`` bands, each with ``lo < hi``).
-    """
-
-    pairs: bool = False
-
-    @property
-    def type_name(self) -> str:
-        return "double_array"
-
-    def allowed(self) -> str:
-        lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
-        hi = "inf" if self.maximum is None else f"{self.maximum:g}"
-        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
-        left = "(" if (self.exclusive_minimum or self.minimum is None) else "["
-        right = ")" if self.maximum is None else "]"
-        what = "flat list of [lo, hi] pairs" if self.pairs else "list of doubles"
-        return f"{what}, each in {left}{lo}, {hi}{right}{unit}"
-
-    def check(self, value: Any, *, lenient: bool = False) -> tuple[float, ...]:
-        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-            raise ParameterError(self.name, value, self.allowed(), "expected a list of doubles")
-        out = []
-        for item in value:
-            if isinstance(item, bool) or not isinstance(item, (int, float, np.floating, np.integer)):
-                raise ParameterError(self.name, value, self.allowed(), "expected a list of doubles")
-            x = float(item)
-            if not math.isfinite(x):
-                raise ParameterError(self.name, value, self.allowed(), "elements must be finite")
-            if self.minimum is not None and (x < self.minimum or (self.exclusive_minimum and x == self.minimum)):
-                raise ParameterError(self.name, value, self.allowed(), "element out of range")
-            if self.maximum is not None and x > self.maximum:
-                raise ParameterError(self.name, value, self.allowed(), "element out of range")
-            out.append(x)
-        if self.pairs:
-            if len(out) % 2:
-                raise ParameterError(self.name, value, self.allowed(), "odd number of elements")
-            for lo, hi in zip(out[0::2], out[1::2]):
-                if not lo < hi:
-                    raise ParameterError(self.name, value, self.allowed(), f"band [{lo:g}, {hi:g}] has lo >= hi")
-        return tuple(out)
-
-
 WINDOW_CHOICES_HINT = "a window name accepted by scipy.signal.get_window (hann, hamming, blackman, blackmanharris, flattop, boxcar, ...)"
 
 

@@ -40,52 +40,21 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
-from rclpy.parameter import Parameter as RosParameter
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from vbi_ros.identification import (IDENTIFIER_NODE_SCHEMA, FloatArrayParameter, SlidingIdentifier,
-                                    config_from_parameters)
-from vbi_ros.params import Parameter, ParameterError
+from vbi_ros.identification import IDENTIFIER_NODE_SCHEMA, SlidingIdentifier, config_from_parameters
+from vbi_ros.params import ParameterError
+from vbi_ros.ros_parameters import declare_schema, ros_value, schema_guard
 
-_ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
-              str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
-
-
-def _descriptor(p: Parameter) -> ParameterDescriptor:
-    unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
-    d = ParameterDescriptor(name=p.name, description=f"{p.description}{unit}",
-                            additional_constraints=f"allowed: {p.allowed()}", read_only=p.read_only)
-    if isinstance(p, FloatArrayParameter):
-        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-        return d
-    d.type = _ROS_TYPES[p.type]
-    if p.type is float and (p.minimum is not None or p.maximum is not None):
-        d.floating_point_range = [FloatingPointRange(
-            from_value=-math.inf if p.minimum is None else float(p.minimum),
-            to_value=math.inf if p.maximum is None else float(p.maximum), step=0.0)]
-    elif p.type is int and (p.minimum is not None or p.maximum is not None):
-        d.integer_range = [IntegerRange(
-            from_value=-(2 ** 63) if p.minimum is None else int(p.minimum),
-            to_value=2 ** 63 - 1 if p.maximum is None else int(p.maximum), step=1)]
-    return d
-
-
-def _default(p: Parameter):
-    if isinstance(p, FloatArrayParameter) and not p.default:
-        # an empty list would be inferred as a byte array (and rclpy 7.1.6 cannot take a
-        # ParameterValue default): declare the type, set the empty default afterwards
-        return RosParameter.Type.DOUBLE_ARRAY
-    return list(p.default) if isinstance(p, FloatArrayParameter) else p.default
+#: most queued Imu messages taken in one callback (keeps timers and services responsive)
+DRAIN_MAX = 2000
 
 
 def _array_msg(values, label: str) -> Float64MultiArray:
@@ -105,7 +74,7 @@ class Identifier(Node):
 
     def __init__(self):
         super().__init__("identifier")
-        self._values = self._declare_all()
+        self._values = declare_schema(self, IDENTIFIER_NODE_SCHEMA)
         config, rate = config_from_parameters(self._values)
         self._ident = SlidingIdentifier(config, rate)
         v = self._values
@@ -125,7 +94,7 @@ class Identifier(Node):
             durability=DurabilityPolicy.VOLATILE,
             reliability=(ReliabilityPolicy.RELIABLE if v["input_reliability"] == "reliable"
                          else ReliabilityPolicy.BEST_EFFORT))
-        self.create_subscription(Imu, v["input_topic"], self._on_imu, sensor_qos)
+        self._imu_sub = self.create_subscription(Imu, v["input_topic"], self._on_imu, sensor_qos)
         self._odom = None          # (stamp, x, vx)
         self._on_bridge = False
         self._off_bridge = 0       # samples dropped because the odometry said off-bridge
@@ -137,7 +106,7 @@ class Identifier(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(0.1, v["input_timeout"] / 2), self._check_timeout, clock=steady)
         self.create_timer(v["diagnostics_period"], self._publish_diagnostics, clock=steady)
-        self.add_on_set_parameters_callback(self._validate_change)
+        schema_guard(self, IDENTIFIER_NODE_SCHEMA)
         self.add_post_set_parameters_callback(self._apply_change)
         self.get_logger().info(
             f"identifying on '{self.resolve_topic_name(v['input_topic'])}' at {rate:g} Hz, "
@@ -146,59 +115,35 @@ class Identifier(Node):
             f"crossings by {'odometry' if v['use_odometry'] else 'input timeout'}")
 
     # -- parameters --------------------------------------------------------------------
-    def _declare_all(self) -> dict:
-        values = {}
-        for p in IDENTIFIER_NODE_SCHEMA:
-            try:
-                value = self.declare_parameter(p.name, _default(p), _descriptor(p)).value
-            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                override = self._parameter_overrides.get(p.name)
-                if override is not None:
-                    p.check(override.value)   # raises ParameterError with the allowed range
-                raise ParameterError(p.name, getattr(override, "value", None), p.allowed(), str(exc)) from None
-            if isinstance(p, FloatArrayParameter) and value is None:
-                value = list(p.default)
-                self.set_parameters([RosParameter(p.name, RosParameter.Type.DOUBLE_ARRAY, value)])
-            values[p.name] = p.check(list(value) if isinstance(p, FloatArrayParameter) else value)
-        for name, override in (self._parameter_overrides or {}).items():
-            # rclpy silently ignores unknown -p names: a typo would go unnoticed
-            if name not in IDENTIFIER_NODE_SCHEMA.by_name and name != "use_sim_time" \
-                    and not name.startswith("qos_overrides."):
-                raise IDENTIFIER_NODE_SCHEMA.unknown(name, override.value)
-        return IDENTIFIER_NODE_SCHEMA.resolve(values)
-
-    def _validate_change(self, params) -> SetParametersResult:
-        if not hasattr(self, "_values"):          # during declaration: checked in _declare_all
-            return SetParametersResult(successful=True)
-        merged = dict(self._values)
-        try:
-            for prm in params:
-                if prm.name not in IDENTIFIER_NODE_SCHEMA.by_name:
-                    continue
-                spec = IDENTIFIER_NODE_SCHEMA[prm.name]
-                value = prm.value
-                if isinstance(spec, FloatArrayParameter):
-                    value = list(value) if value is not None else []
-                merged[prm.name] = spec.check(value)
-            IDENTIFIER_NODE_SCHEMA.resolve(merged)
-        except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
     def _apply_change(self, params) -> None:
         if not hasattr(self, "_ident"):
             return
         for prm in params:
             if prm.name in IDENTIFIER_NODE_SCHEMA.by_name:
                 spec = IDENTIFIER_NODE_SCHEMA[prm.name]
-                value = prm.value
-                self._values[prm.name] = spec.check(list(value) if isinstance(spec, FloatArrayParameter) else value)
+                self._values[prm.name] = spec.check(ros_value(spec, prm.value))
         config, _ = config_from_parameters(self._values)
         self._ident.config = config    # only runtime (analysis) parameters can change
         self.get_logger().info("parameters changed: " + ", ".join(p.name for p in params))
 
     # -- input -------------------------------------------------------------------------
     def _on_imu(self, msg: Imu) -> None:
+        """Handle one Imu message, then take the backlog directly from the subscription.
+
+        rclpy's executor spends ~150 µs per callback, which caps a node near 4 kHz; taking
+        the queued messages in a loop costs ~20 µs each, so the node keeps up with a
+        simulator at 10× real time (10 kHz).
+        """
+        self._handle_imu(msg)
+        handle = self._imu_sub.handle
+        with handle:
+            for _ in range(DRAIN_MAX):
+                taken = handle.take_message(Imu, False)
+                if taken is None:
+                    break
+                self._handle_imu(taken[0])
+
+    def _handle_imu(self, msg: Imu) -> None:
         self._last_input = time.monotonic()
         t = _stamp(msg.header)
         value = msg.linear_acceleration.z

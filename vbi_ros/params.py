@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import yaml
 
 __all__ = [
+    "FloatArrayParameter",
     "Parameter",
     "ParameterError",
     "ParameterSchema",
@@ -147,6 +149,53 @@ class Parameter:
             if self.maximum is not None and v > self.maximum:
                 raise ParameterError(self.name, value, self.allowed(), "out of range")
         return v
+
+
+@dataclass(frozen=True)
+class FloatArrayParameter(Parameter):
+    """A ``double[]`` parameter (ROS 2 ``double_array``).
+
+    ``minimum``/``maximum`` bound every element; ``pairs`` requires an even length
+    (a flat list of ``[lo, hi]`` bands, each with ``lo < hi``).
+    """
+
+    pairs: bool = False
+
+    @property
+    def type_name(self) -> str:
+        return "double_array"
+
+    def allowed(self) -> str:
+        lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
+        hi = "inf" if self.maximum is None else f"{self.maximum:g}"
+        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+        left = "(" if (self.exclusive_minimum or self.minimum is None) else "["
+        right = ")" if self.maximum is None else "]"
+        what = "flat list of [lo, hi] pairs" if self.pairs else "list of doubles"
+        return f"{what}, each in {left}{lo}, {hi}{right}{unit}"
+
+    def check(self, value: Any, *, lenient: bool = False) -> tuple[float, ...]:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise ParameterError(self.name, value, self.allowed(), "expected a list of doubles")
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, numbers.Real):
+                raise ParameterError(self.name, value, self.allowed(), "expected a list of doubles")
+            x = float(item)
+            if not math.isfinite(x):
+                raise ParameterError(self.name, value, self.allowed(), "elements must be finite")
+            if self.minimum is not None and (x < self.minimum or (self.exclusive_minimum and x == self.minimum)):
+                raise ParameterError(self.name, value, self.allowed(), "element out of range")
+            if self.maximum is not None and x > self.maximum:
+                raise ParameterError(self.name, value, self.allowed(), "element out of range")
+            out.append(x)
+        if self.pairs:
+            if len(out) % 2:
+                raise ParameterError(self.name, value, self.allowed(), "odd number of elements")
+            for lo, hi in zip(out[0::2], out[1::2]):
+                if not lo < hi:
+                    raise ParameterError(self.name, value, self.allowed(), f"band [{lo:g}, {hi:g}] has lo >= hi")
+        return tuple(out)
 
 
 def _fmt(x: float) -> str:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .params import ParameterError, load_parameter_file
-from .scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, bridge_from_params, stepper_from_params
+from .scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
 
 OUTPUT_FIELDS = ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
                  "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc")

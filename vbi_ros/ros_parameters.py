@@ -1,0 +1,121 @@
+"""ROS 2 side of the one parameter schema: descriptors, declaration, validation.
+
+:func:`declare_schema` declares every :class:`vbi_ros.params.Parameter` of a schema on a
+node with a ``ParameterDescriptor`` built from the same entry (description with unit,
+allowed range, read-only flag), reads the values given by ``--params-file`` / ``-p``
+and validates them with the schema, so a node refuses exactly what the offline CLI
+refuses, with the same message.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, \
+    SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter as RosParameter
+
+from .params import FloatArrayParameter, Parameter, ParameterError, ParameterSchema
+
+__all__ = ["descriptor", "declare_schema", "ros_value", "schema_guard"]
+
+_ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+              str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL,
+              list: ParameterType.PARAMETER_DOUBLE_ARRAY}
+
+
+def descriptor(p: Parameter) -> ParameterDescriptor:
+    """The ParameterDescriptor of one schema entry."""
+    unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
+    ros_type = ParameterType.PARAMETER_DOUBLE_ARRAY if isinstance(p, FloatArrayParameter) else _ROS_TYPES[p.type]
+    d = ParameterDescriptor(name=p.name, description=f"{p.description}{unit}",
+                            additional_constraints=f"allowed: {p.allowed()}", read_only=p.read_only,
+                            type=ros_type)
+    if isinstance(p, FloatArrayParameter):
+        return d
+    if p.type is float and (p.minimum is not None or p.maximum is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if p.minimum is None else float(p.minimum),
+            to_value=math.inf if p.maximum is None else float(p.maximum), step=0.0)]
+    elif p.type is int and (p.minimum is not None or p.maximum is not None):
+        d.integer_range = [IntegerRange(
+            from_value=-(2 ** 63) if p.minimum is None else int(p.minimum),
+            to_value=2 ** 63 - 1 if p.maximum is None else int(p.maximum), step=1)]
+    return d
+
+
+def _override_value(node: Node, name: str) -> Any:
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    if name in overrides:
+        return overrides[name].value
+    return "<given value>"
+
+
+def _declared_default(p: Parameter):
+    if isinstance(p, FloatArrayParameter):
+        # rclpy 7.1.6 infers an empty list as a byte array and cannot take a
+        # ParameterValue default: declare the type, set the empty default afterwards
+        return list(p.default) if p.default else RosParameter.Type.DOUBLE_ARRAY
+    return p.default
+
+
+def ros_value(p: Parameter, value: Any) -> Any:
+    """A parameter value as rclpy returns it -> the schema's Python value (arrays as lists)."""
+    if isinstance(p, FloatArrayParameter):
+        return [] if value is None else list(value)
+    return value
+
+
+def declare_schema(node: Node, schema: ParameterSchema) -> dict[str, Any]:
+    """Declare all parameters of ``schema`` on ``node``; the validated values.
+
+    Raises :class:`ParameterError` (name, value, allowed range) for a wrong type, an
+    out-of-range value or a failed cross-field check.  Parameters given to the node that
+    the schema does not know are reported too (rclpy would silently ignore them).
+    """
+    values: dict[str, Any] = {}
+    for p in schema:
+        try:
+            param = node.declare_parameter(p.name, _declared_default(p), descriptor(p))
+        except InvalidParameterTypeException:
+            given = _override_value(node, p.name)
+            if isinstance(p, FloatArrayParameter):
+                p.check(given)  # raises with the allowed range
+            hint = f"; write {given}.0" if p.type is float and isinstance(given, int) else ""
+            raise ParameterError(p.name, given, p.allowed(), f"expected a {p.type_name}{hint}") from None
+        except InvalidParameterValueException:
+            raise ParameterError(p.name, _override_value(node, p.name), p.allowed(), "out of range") from None
+        value = param.value
+        if isinstance(p, FloatArrayParameter) and value is None:
+            value = list(p.default)
+            node.set_parameters([RosParameter(p.name, RosParameter.Type.DOUBLE_ARRAY, value)])
+        values[p.name] = p.check(ros_value(p, value))
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    for name in overrides:
+        if name not in schema.by_name and name not in ("use_sim_time", "qos_overrides") \
+                and not name.startswith("qos_overrides."):
+            raise schema.unknown(name, overrides[name].value)
+    return schema.resolve(values)
+
+
+def schema_guard(node: Node, schema: ParameterSchema):
+    """An on-set-parameters callback: run-time changes are validated by the schema.
+
+    A refused change leaves the old value in place and returns the reason.
+    """
+    def callback(params) -> SetParametersResult:
+        current = {p.name: ros_value(p, node.get_parameter(p.name).value) for p in schema}
+        try:
+            for param in params:
+                if param.name in schema.by_name:
+                    spec = schema[param.name]
+                    current[param.name] = spec.check(ros_value(spec, param.value))
+            schema.resolve(current)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
+    return callback
