@@ -24,9 +24,12 @@ $(VENV)/.test: $(VENV)/.runtime requirements-test.txt
 setup: $(VENV)/.runtime
 setup-test: $(VENV)/.test
 
+# the full scan: simulator and identifier as separate ROS 2 processes over DDS (on this
+# machine only: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); table of true vs identified f
 scan: setup
 	mkdir -p $(OUT)
-	$(VENV)/bin/vbi-simulate $(CONFIG) --out $(OUT)/paper.npz --overwrite
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
+	  $(VENV)/bin/vbi-scan $(CONFIG) --json $(OUT)/scan.json
 
 test: setup-test
 	$(PY) -m pytest -q --timeout=600

@@ -30,6 +30,12 @@ setup(
     entry_points={
         "console_scripts": [
             "vbi-simulate = vbi_ros.simulate_cli:main",
+            "vbi-scan = vbi_ros.scan:main",
+            "identifier = vbi_ros.identifier_node:main",
+            "bridge_sim = vbi_ros.bridge_sim_node:main",
+            "recorder = vbi_ros.recorder_node:main",
+            "player = vbi_ros.player_node:main",
+            "vbi-bag = vbi_ros.bag_cli:main",
         ],
     },
 )

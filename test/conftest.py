@@ -29,3 +29,10 @@ class SineProfile:
 def paper_bridge():
     from vbi_ros.physics.beam import Bridge
     return Bridge(**PAPER_BRIDGE)
+
+
+@pytest.fixture(scope="session")
+def colcon_ws(tmp_path_factory):
+    """A colcon workspace holding this repository, built (``install/``): test/colcon_ws.py."""
+    from colcon_ws import build_workspace
+    return build_workspace(tmp_path_factory.mktemp("colcon"))

@@ -154,3 +154,52 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float, step: fl
             return True
         executor.spin_once(timeout_sec=step)
     return predicate()
+
+
+class Recorder:
+    """A subscription that keeps every message with its receipt time (``time.monotonic``)."""
+
+    def __init__(self, node, msg_type, topic: str, qos=10):
+        self.msgs: list = []
+        self.received: list[float] = []
+        self.topic = topic
+        self.sub = node.create_subscription(msg_type, topic, self._callback, qos)
+
+    def _callback(self, msg) -> None:
+        self.received.append(time.monotonic())
+        self.msgs.append(msg)
+
+    def __len__(self) -> int:
+        return len(self.msgs)
+
+
+def stamp_ns(stamp) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def wait_for_output(proc: Process, text: str, timeout: float, step: float = 0.05) -> bool:
+    """Wait until ``text`` appears in the process's stdout or stderr (or it exits)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        out, err = proc.output()
+        if text in out or text in err:
+            return True
+        if not proc.alive():
+            return False
+        time.sleep(step)
+    return False
+
+
+def fast_executor(context):
+    """rclpy's C++ EventsExecutor when there is one, else a SingleThreadedExecutor.
+
+    A subscriber that must receive every 1 kHz sample through the default queue depth
+    of 10 cannot afford the Python executor's ~0.2 ms per message on a loaded machine
+    (measured here: 85-100 % of the samples arrive; with the EventsExecutor all)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:                       # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)

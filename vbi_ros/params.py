@@ -30,6 +30,7 @@ __all__ = [
     "Parameter",
     "ParameterError",
     "ParameterSchema",
+    "StringArrayParameter",
     "load_parameter_file",
     "parse_override",
 ]
@@ -196,6 +197,27 @@ class FloatArrayParameter(Parameter):
                 if not lo < hi:
                     raise ParameterError(self.name, value, self.allowed(), f"band [{lo:g}, {hi:g}] has lo >= hi")
         return tuple(out)
+
+
+@dataclass(frozen=True)
+class StringArrayParameter(Parameter):
+    """A ``string[]`` parameter (ROS 2 ``string_array``).  The default must not be empty
+    (rclpy cannot infer the type of an empty list)."""
+
+    @property
+    def type_name(self) -> str:
+        return "string_array"
+
+    def allowed(self) -> str:
+        return "list of strings"
+
+    def check(self, value: Any, *, lenient: bool = False) -> tuple[str, ...]:
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            raise ParameterError(self.name, value, self.allowed(), "expected a list of strings")
+        out = tuple(value)
+        if not all(isinstance(v, str) for v in out):
+            raise ParameterError(self.name, value, self.allowed(), "expected a list of strings")
+        return out
 
 
 def _fmt(x: float) -> str:

@@ -17,7 +17,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 
-from .params import FloatArrayParameter, Parameter, ParameterError, ParameterSchema
+from .params import FloatArrayParameter, Parameter, ParameterError, ParameterSchema, StringArrayParameter
 
 __all__ = ["descriptor", "declare_schema", "ros_value", "schema_guard"]
 
@@ -29,11 +29,16 @@ _ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETE
 def descriptor(p: Parameter) -> ParameterDescriptor:
     """The ParameterDescriptor of one schema entry."""
     unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
-    ros_type = ParameterType.PARAMETER_DOUBLE_ARRAY if isinstance(p, FloatArrayParameter) else _ROS_TYPES[p.type]
+    if isinstance(p, FloatArrayParameter):
+        ros_type = ParameterType.PARAMETER_DOUBLE_ARRAY
+    elif isinstance(p, StringArrayParameter):
+        ros_type = ParameterType.PARAMETER_STRING_ARRAY
+    else:
+        ros_type = _ROS_TYPES[p.type]
     d = ParameterDescriptor(name=p.name, description=f"{p.description}{unit}",
                             additional_constraints=f"allowed: {p.allowed()}", read_only=p.read_only,
                             type=ros_type)
-    if isinstance(p, FloatArrayParameter):
+    if isinstance(p, (FloatArrayParameter, StringArrayParameter)):
         return d
     if p.type is float and (p.minimum is not None or p.maximum is not None):
         d.floating_point_range = [FloatingPointRange(
@@ -58,12 +63,14 @@ def _declared_default(p: Parameter):
         # rclpy 7.1.6 infers an empty list as a byte array and cannot take a
         # ParameterValue default: declare the type, set the empty default afterwards
         return list(p.default) if p.default else RosParameter.Type.DOUBLE_ARRAY
+    if isinstance(p, StringArrayParameter):
+        return list(p.default) if p.default else RosParameter.Type.STRING_ARRAY
     return p.default
 
 
 def ros_value(p: Parameter, value: Any) -> Any:
     """A parameter value as rclpy returns it -> the schema's Python value (arrays as lists)."""
-    if isinstance(p, FloatArrayParameter):
+    if isinstance(p, (FloatArrayParameter, StringArrayParameter)):
         return [] if value is None else list(value)
     return value
 

@@ -1,0 +1,109 @@
+"""The colcon install layout: the repository builds as an ament_python package and the
+installed ``bridge_sim`` runs from the install tree, in a shell that sourced
+``install/setup.sh``, and publishes to an independent subscriber in this process.
+
+The workspace is the session fixture ``colcon_ws`` (test/conftest.py, test/colcon_ws.py).
+"""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from colcon_ws import COLCON, PACKAGE, executable, installed_env, share, sourced  # noqa: E402
+from ros_helpers import Recorder, apply_env, fast_executor, ros_env, spin_until, stamp_ns, start_process, wait_exit  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ros_env()
+    apply_env(e)
+    return installed_env(e)
+
+
+@pytest.fixture(scope="module")
+def ros(env):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("colcon_test", context=ctx)
+    executor = fast_executor(ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+def test_colcon_list_finds_an_ament_python_package(colcon_ws, env):
+    proc = subprocess.run([str(COLCON), "list"], cwd=colcon_ws, env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split("\t") for line in proc.stdout.splitlines()]
+    assert rows == [[PACKAGE, f"src/{PACKAGE}", "(ros.ament_python)"]], proc.stdout
+
+
+def test_install_layout(colcon_ws):
+    prefix = colcon_ws / "install" / PACKAGE
+    for name in ("bridge_sim", "identifier"):
+        exe = executable(colcon_ws, name)
+        assert exe.is_file(), f"missing {exe}"
+        assert exe.stat().st_mode & 0o111, f"{exe} not executable"
+        shebang = exe.read_text().split("\n", 1)[0]
+        assert shebang.startswith(f"#!{Path(sys.executable).parent}/python"), shebang   # the venv's
+    for part in ("config/paper.yaml", "config/paper_verification.yaml", "package.xml"):
+        assert share(colcon_ws, part).is_file(), f"missing share/{PACKAGE}/{part}"
+    assert (prefix / "share/ament_index/resource_index/packages" / PACKAGE).is_file()
+    assert list(prefix.glob(f"lib/python3*/site-packages/{PACKAGE}/bridge_sim_node.py"))
+    assert (colcon_ws / "install/setup.sh").is_file()
+
+
+def test_sourced_shell_imports_vbi_ros_from_the_install_tree(colcon_ws, env):
+    proc = subprocess.run(sourced(colcon_ws, [sys.executable, "-c", "import vbi_ros; print(vbi_ros.__file__)"]),
+                          cwd=colcon_ws, env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    path = proc.stdout.strip()
+    assert path.startswith(str(colcon_ws / "install" / PACKAGE) + "/"), path
+
+
+def test_installed_bridge_sim_runs_and_publishes(colcon_ws, env, ros, tmp_path):
+    """The lead's command line, plus wait_for_subscribers so this subscriber sees the start.
+
+    ``PYTHONVERBOSE`` makes the node's interpreter log where every module came from:
+    vbi_ros must come from the install tree only."""
+    node, ex = ros
+    body = Recorder(node, Imu, "vehicle/body/imu", 10)
+    cmd = ("cd \"$0\" && . install/setup.sh && exec install/vbi_ros/lib/vbi_ros/bridge_sim --ros-args "
+           "--params-file install/vbi_ros/share/vbi_ros/config/paper_verification.yaml "
+           "-p simulation.real_time_factor:=0.0 -p simulation.duration:=0.5 -p vehicle.start_position:=10.0 "
+           "-p simulation.wait_for_subscribers:=1")
+    proc = start_process(["sh", "-c", cmd, str(colcon_ws)], dict(env, PYTHONVERBOSE="1"), tmp_path)
+    try:
+        spin_until(ex, lambda: not proc.alive(), 60.0)
+        code = wait_exit(proc, 10.0)
+    finally:
+        if proc.alive():
+            proc.popen.kill()
+    spin_until(ex, lambda: False, 0.3)          # anything still in flight
+    out, err = proc.output()
+    log = "\n".join(line for line in err.splitlines() if "vbi_ros" in line and "bridge_sim" in line
+                    and not line.startswith(("#", "import ")))
+    assert code == 0, log
+    assert "Traceback" not in err
+    assert "501 samples per pass" in out + err and "pass 1 done: 501 samples published" in out + err, log
+    assert len(body) > 0, "no Imu received"
+    stamps = [stamp_ns(m.header.stamp) for m in body.msgs]
+    assert stamps == sorted(stamps) and stamps[-1] == 500_000_000, stamps[-5:]
+
+    # where the node process loaded vbi_ros from (python -v: "# code object from '...pyc'")
+    sources = set(re.findall(r"(/\S*/vbi_ros/(?:\S+/)?\w+\.py)\b", err))
+    assert any(s.endswith("/vbi_ros/bridge_sim_node.py") for s in sources), sorted(sources)[:10]
+    install = str(colcon_ws / "install" / PACKAGE) + "/"
+    outside = sorted(s for s in sources if not s.startswith(install))
+    assert not outside, f"vbi_ros modules loaded from outside the install tree: {outside}"

@@ -1,0 +1,75 @@
+"""End-to-end scans through DDS across processes (simulator and identifier as separate
+processes started by the vbi-scan runner), against the bridge's true frequencies.
+
+Issue criteria, paper's vehicle (wheel_two_mass, ζ = 0.2) at 5 m/s:
+* smooth road: the crossing's estimate contains f_1..f_5 each within 1 %, and at most
+  two of its peaks lie within 1 % of no bridge frequency;
+* ISO 8608 class A (band 0.01-2.83 cycles/m): it contains f_3..f_5 within 1 %;
+* at real-time factor 10 the identifier processes every sample (no drops, no gaps).
+"""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import ros_env
+from vbi_ros.physics.beam import analytical_frequencies
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[1]
+TRUE_F = analytical_frequencies(30.0, 27.5e9, 0.175, 1000.0, 5)
+
+
+def scan(tmp_path, sim_overrides, ident_overrides=None, timeout=120):
+    doc = yaml.safe_load((ROOT / "config/paper.yaml").read_text())
+    for key, value in sim_overrides.items():
+        section, name = key.split(".", 1) if "." in key else (None, key)
+        target = doc["bridge_sim"]["ros__parameters"]
+        target = target.setdefault(section, {}) if section else target
+        target[name] = value
+    doc["identifier"]["ros__parameters"].update(ident_overrides or {})
+    cfg = tmp_path / "scan.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "scan.json"
+    res = subprocess.run([sys.executable, "-m", "vbi_ros.scan", str(cfg), "--json", str(out),
+                          "--timeout", str(timeout)], env=ros_env(), capture_output=True, text=True,
+                         timeout=timeout + 60)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "Traceback" not in res.stderr
+    return json.loads(out.read_text()), res.stdout
+
+
+def within(found, f, tol=0.01):
+    return any(abs(g - f) <= tol * f for g in found)
+
+
+def test_smooth_road_finds_first_five_modes(tmp_path):
+    result, table = scan(tmp_path, {"road.profile": "smooth", "simulation.real_time_factor": 3.0})
+    found = result["identified"]
+    assert len(result["true_frequencies"]) == 5
+    for f in TRUE_F:
+        assert within(found, f), f"{f:.3f} Hz not within 1 % in {found}\n{table}"
+    spurious = [g for g in found if not within(TRUE_F, g)]
+    assert len(spurious) <= 2, f"spurious peaks {spurious}"
+    assert all(c == 0 for c in result["exit_codes"].values()), result["exit_codes"]
+
+
+def test_iso_class_a_finds_modes_3_to_5(tmp_path):
+    result, table = scan(tmp_path, {"road.profile": "iso8608", "road.iso_class": "A",
+                                    "road.min_wavenumber": 0.01, "road.max_wavenumber": 2.83,
+                                    "simulation.real_time_factor": 3.0})
+    for f in TRUE_F[2:]:
+        assert within(result["identified"], f), f"{f:.3f} Hz not within 1 %\n{table}"
+
+
+def test_identifier_keeps_up_at_real_time_factor_10(tmp_path):
+    """6001 samples in 0.6 s of wall time: the identifier's diagnostics account for every
+    one (received on the bridge + gated off it) with no gap, duplicate or reordering."""
+    result, _ = scan(tmp_path, {"road.profile": "smooth", "simulation.real_time_factor": 10.0})
+    d = result["identifier_diagnostics"]
+    assert int(d["samples_received"]) + int(d["off_bridge"]) == 6001, d
+    assert int(d["gaps"]) == 0 and int(d["out_of_order"]) == 0 and int(d["duplicates"]) == 0, d
+    assert within(result["identified"], TRUE_F[2])

@@ -1,0 +1,271 @@
+"""ROS 2 node ``bridge_sim``: a test vehicle crossing a bridge, as its sensors see it.
+
+A thin adapter over :class:`vbi_ros.physics.vbi.VbiStepper`: the node runs its own
+stepping loop (a sim-time timer would skip periods), stamps every message with the
+simulated time and paces the loop against the wall clock by
+``simulation.real_time_factor``.  The stepper is warmed up before the first pass (the
+numba kernel loads in 0.2-4 s), so the schedule starts on time; a sample that falls behind
+it (this process stalled) goes out at most ``CATCH_UP`` times faster than real time until
+the schedule is met again, never in one burst that would overflow a subscriber's queue
+(the default depth 10 holds 10 ms at 1 kHz).  At real-time factor 0 the node publishes
+``ACK_CHUNK`` samples, then waits (up to ``ACK_TIMEOUT`` per topic) until every reliable
+reader acknowledged them (Fast DDS acknowledges on its heartbeat, often slower than that); an acknowledged sample is in the reader's queue, not yet taken, so a
+reader with a small KEEP_LAST queue that does not keep up still drops samples.
+SIGINT and SIGTERM end the node with exit status 0.  Parameters:
+:data:`vbi_ros.scenario.BRIDGE_SIM_SCHEMA` (see ``config/paper.yaml``); conventions:
+docs/conventions.md.
+
+Publishes (all reliable, volatile unless noted; depth 1000 for the sensor streams)
+    ``vehicle/body/imu``, ``vehicle/axle/imu`` (sensor_msgs/Imu) every ``solver.time_step``:
+        REP 145 / REP 103: ``linear_acceleration.z`` = q̈ + g (+9.81 m/s² at rest) + noise,
+        x and y zero (constant speed, no pitch model) plus the noise, orientation and angular velocity not
+        provided (``orientation_covariance[0] = angular_velocity_covariance[0] = -1``),
+        ``linear_acceleration_covariance`` = σ² on the diagonal with
+        σ = imu.noise_density·√(1/(2Δt)) (all zero = unknown, when there is no noise).
+    ``/clock`` (rosgraph_msgs/Clock) every sample, for ``use_sim_time`` consumers.
+    ``vehicle/odom`` (nav_msgs/Odometry) at ``odom.rate``: ``pose.pose.position.x`` =
+        wheel-centre position x_c along the bridge (m, 0 at the left support),
+        ``pose.pose.position.z`` = body displacement q_v (m), ``twist.twist.linear.x`` =
+        speed v (m/s).
+    ``bridge/midspan`` (geometry_msgs/Vector3Stamped) every sample, ground truth:
+        ``vector.x`` = midspan deflection w (m, upward positive), ``vector.y`` = its
+        velocity (m/s), ``vector.z`` = its acceleration (m/s²); frame ``odom.frame_id``.
+    ``bridge/modal_frequencies`` (std_msgs/Float64MultiArray, transient local, depth 1):
+        the FE model's first five natural frequencies, Hz ascending, once at start-up.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from vbi_ros.params import ParameterError
+from vbi_ros.ros_parameters import declare_schema, schema_guard
+from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
+
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: samples published between two waits for acknowledgement at real_time_factor 0
+ACK_CHUNK = 200
+#: longest wait for acknowledgements per topic at real_time_factor 0, s
+ACK_TIMEOUT = 0.25
+#: after a stall, samples go out at most this many times faster than real time until on schedule
+CATCH_UP = 2.0
+
+
+def stamp(t: float) -> Time:
+    sec = math.floor(t)
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=int(sec), nanosec=nsec)
+
+
+class BridgeSim(Node):
+    """Publishes what the test vehicle's accelerometers feel while crossing the bridge."""
+
+    def __init__(self) -> None:
+        super().__init__("bridge_sim")
+        self.params = p = declare_schema(self, BRIDGE_SIM_SCHEMA)
+        schema_guard(self, BRIDGE_SIM_SCHEMA)
+        self.stepper = stepper_from_params(p)
+        # Warm up: the first step loads (or compiles) the numba kernel, 0.2-4 s.  Inside the
+        # paced loop that stall would put the schedule behind and force a catch-up burst.
+        self.stepper.advance()
+        self.stepper.advance()
+        self.stepper.reset()
+        self.dt = p["solver.time_step"]
+        self.gravity = p["gravity"]
+        self.passes = p["simulation.passes"]
+        sigma = p["imu.noise_density"] * math.sqrt(1.0 / (2.0 * self.dt))
+        self.noise_sigma = sigma
+        self.rng = np.random.default_rng(p["imu.seed"])
+        every = p["odom.rate"]
+        self.odom_every = 1 if every <= 0 else max(1, int(round(1.0 / (every * self.dt))))
+
+        self.body_pub = self.create_publisher(Imu, "vehicle/body/imu", SENSOR_QOS)
+        self.axle_pub = self.create_publisher(Imu, "vehicle/axle/imu", SENSOR_QOS)
+        self.clock_pub = self.create_publisher(Clock, "/clock", SENSOR_QOS)
+        self.odom_pub = self.create_publisher(Odometry, "vehicle/odom", SENSOR_QOS)
+        self.mid_pub = self.create_publisher(Vector3Stamped, "bridge/midspan", SENSOR_QOS)
+        self.freq_pub = self.create_publisher(Float64MultiArray, "bridge/modal_frequencies", LATCHED_QOS)
+
+        self.body_msg = self._imu_template(p["imu.body_frame_id"], sigma)
+        self.axle_msg = self._imu_template(p["imu.axle_frame_id"], sigma)
+        self.clock_msg = Clock()
+        self.mid_msg = Vector3Stamped()
+        self.mid_msg.header.frame_id = p["odom.frame_id"]
+        self.odom_msg = Odometry()
+        self.odom_msg.header.frame_id = p["odom.frame_id"]
+        self.odom_msg.child_frame_id = p["odom.child_frame_id"]
+        self.odom_msg.pose.pose.orientation.w = 1.0
+
+        freqs = self.stepper.bridge.frequencies(REPORTED_MODES)
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label="frequency_hz", size=len(freqs), stride=len(freqs))]
+        msg.data = [float(f) for f in freqs]
+        self.freq_pub.publish(msg)
+        self.samples_published = 0
+        self.get_logger().info(
+            f"{p['vehicle.model']} at {p['vehicle.speed']:g} m/s over a {p['bridge.length']:g} m bridge, "
+            f"{self.stepper.n_samples} samples per pass at {1.0 / self.dt:g} Hz, "
+            f"real-time factor {p['simulation.real_time_factor']:g}, passes {self.passes or 'unlimited'}; "
+            f"bridge frequencies " + ", ".join(f"{f:.3f}" for f in freqs) + " Hz")
+
+    @staticmethod
+    def _imu_template(frame_id: str, sigma: float) -> Imu:
+        m = Imu()
+        m.header.frame_id = frame_id
+        m.orientation_covariance[0] = -1.0
+        m.angular_velocity_covariance[0] = -1.0
+        var = sigma * sigma
+        m.linear_acceleration_covariance[0] = var
+        m.linear_acceleration_covariance[4] = var
+        m.linear_acceleration_covariance[8] = var
+        return m
+
+    # ------------------------------------------------------------------ output
+    def publish_sample(self, s, t: float, index: int) -> None:
+        """Publish one sensor sample ``s`` stamped with sim time ``t`` (s)."""
+        st = stamp(t)
+        g = self.gravity
+        body, axle = self.body_msg, self.axle_msg
+        if self.noise_sigma > 0.0:
+            nb = self.rng.normal(0.0, self.noise_sigma, 6)
+        else:
+            nb = (0.0,) * 6
+        for msg, acc, n in ((body, s.body_acc, nb[:3]), (axle, s.axle_acc, nb[3:])):
+            msg.header.stamp = st
+            la = msg.linear_acceleration
+            la.x, la.y, la.z = n[0], n[1], acc + g + n[2]
+        self.clock_msg.clock = st
+        self.clock_pub.publish(self.clock_msg)
+        self.body_pub.publish(body)
+        self.axle_pub.publish(axle)
+        mid = self.mid_msg
+        mid.header.stamp = st
+        mid.vector.x, mid.vector.y, mid.vector.z = s.bridge_mid_disp, s.bridge_mid_vel, s.bridge_mid_acc
+        self.mid_pub.publish(mid)
+        if index % self.odom_every == 0:
+            od = self.odom_msg
+            od.header.stamp = st
+            od.pose.pose.position.x = s.x_center
+            od.pose.pose.position.z = s.body_disp
+            od.twist.twist.linear.x = s.speed
+            self.odom_pub.publish(od)
+        self.samples_published += 1
+
+    # ------------------------------------------------------------------ loop
+    def wait_for_subscribers(self, executor) -> None:
+        want = self.params["simulation.wait_for_subscribers"]
+        if want <= 0:
+            return
+        deadline = time.monotonic() + self.params["simulation.wait_timeout"]
+        while rclpy.ok() and self.body_pub.get_subscription_count() < want:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"only {self.body_pub.get_subscription_count()} of {want} subscribers after "
+                    f"{self.params['simulation.wait_timeout']:g} s; starting anyway")
+                return
+            executor.spin_once(timeout_sec=0.05)
+        # let the new readers finish matching every topic before the first sample
+        end = time.monotonic() + 0.3
+        while rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+
+    def run(self, executor) -> None:
+        """Step, publish and pace every pass; services callbacks in between."""
+        self.wait_for_subscribers(executor)
+        sim_offset = 0.0
+        pass_index = 0
+        wall0 = time.monotonic()
+        sim0 = 0.0
+        rtf_seen = None
+        last_spin = last_pub = wall0
+        while rclpy.ok() and (self.passes == 0 or pass_index < self.passes):
+            if pass_index:
+                self.stepper.reset()
+            index = 0
+            while rclpy.ok():
+                s = self.stepper.advance()
+                if s is None:
+                    break
+                t = sim_offset + s.t
+                rtf = self.get_parameter("simulation.real_time_factor").value
+                if rtf != rtf_seen:  # (re)anchor the pacing schedule
+                    wall0, sim0, rtf_seen = time.monotonic(), t, rtf
+                if rtf > 0.0:
+                    # behind schedule (a stall of this process) catch up at CATCH_UP x the
+                    # rate, not in one burst that would overflow small subscriber queues
+                    target = max(wall0 + (t - sim0) / rtf, last_pub + self.dt / (rtf * CATCH_UP))
+                    now = time.monotonic()
+                    if target - now > 0.002 or now - last_spin > 0.02:
+                        executor.spin_once(timeout_sec=0.0)
+                        last_spin = time.monotonic()
+                    delay = target - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                last_pub = time.monotonic()     # release time of this sample
+                self.publish_sample(s, t, index)
+                index += 1
+                if rtf == 0.0 and index % ACK_CHUNK == 0:
+                    self._wait_acked(ACK_TIMEOUT)
+                    executor.spin_once(timeout_sec=0.0)
+            sim_offset += (self.stepper.n_samples) * self.dt
+            pass_index += 1
+            self.get_logger().info(f"pass {pass_index} done: {self.samples_published} samples published")
+        self._wait_acked(1.0)
+
+    def _wait_acked(self, timeout: float) -> None:
+        for pub in (self.body_pub, self.axle_pub, self.mid_pub, self.odom_pub):
+            pub.wait_for_all_acked(Duration(seconds=timeout))
+
+
+def main(args=None) -> int:
+    # Jazzy's rclpy.init() returns None (no context manager): init / try / try_shutdown.
+    rclpy.init(args=args)
+    try:
+        node = BridgeSim()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("bridge_sim").fatal(f"invalid parameter: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        node.run(executor)
+        if not node.params["simulation.exit_when_done"]:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except _rclpy.RCLError:
+        # SIGTERM (and SIGINT) shut the context down from rclpy's signal handler, which
+        # can land between the rclpy.ok() check and a publish or wait: a clean stop too
+        if rclpy.ok():
+            raise
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
