@@ -1,0 +1,456 @@
+"""Recording and playing rosbag2 MCAP bags (vbi_ros.bag, recorder, player, vbi-bag).
+
+The recorder and the simulator run as separate processes; the bags are read back with
+``rosbags`` (an independent rosbag2 reader) and the ``mcap`` library, and compared with the
+simulator's offline output.  The player plays to a subscriber in this process."""
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vbi_ros import bag as bagmod
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "config" / "paper.yaml"
+IMU_TOPICS = ("/vehicle/body/imu", "/vehicle/axle/imu")
+
+
+# ------------------------------------------------------------------ helpers
+def _ros():
+    return pytest.importorskip("rclpy")
+
+
+@pytest.fixture(scope="module")
+def env():
+    _ros()
+    from ros_helpers import apply_env, ros_env
+    e = ros_env()
+    apply_env(e)
+    return e
+
+
+def sim_args(start_position: float):
+    return [sys.executable, "-m", "vbi_ros.bridge_sim_node", "--ros-args", "--params-file", str(PAPER),
+            "-p", "simulation.real_time_factor:=1.0", "-p", f"vehicle.start_position:={start_position!r}",
+            "-p", "simulation.wait_for_subscribers:=1"]
+
+
+def start_recorder(env, log_dir, **params):
+    from ros_helpers import start_node_module
+    return start_node_module("vbi_ros.recorder_node", params, env, log_dir)
+
+
+def wait_subscribed(proc, timeout=30.0):
+    from ros_helpers import wait_for_output
+    assert wait_for_output(proc, "subscribed to /vehicle/body/imu", timeout), proc.output()[1]
+
+
+def offline(start_position: float):
+    """The simulator's offline samples for the same parameters: (t, body_acc+g, axle_acc+g)."""
+    from vbi_ros.params import load_parameter_file
+    from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
+    p = load_parameter_file(PAPER, BRIDGE_SIM_SCHEMA, [f"vehicle.start_position={start_position!r}"])
+    st = stepper_from_params(p)
+    t, body, axle = [], [], []
+    while (s := st.advance()) is not None:
+        t.append(s.t)
+        body.append(s.body_acc + p["gravity"])
+        axle.append(s.axle_acc + p["gravity"])
+    return np.array(t), np.array(body), np.array(axle)
+
+
+def read_rosbags(path):
+    """{topic: (msgtype, [decoded msgs in log-time order], [log times])} via rosbags."""
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([Path(path)]) as reader:
+        for c in reader.connections:
+            out[c.topic] = (c.msgtype, [], [])
+        for c, t, raw in reader.messages():
+            entry = out[c.topic]
+            entry[1].append(reader.deserialize(raw, c.msgtype))
+            entry[2].append(t)
+    return out
+
+
+def stamps_ns(msgs):
+    return np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs])
+
+
+def assert_contiguous_from_zero(msgs):
+    s = stamps_ns(msgs)
+    assert len(s) > 0
+    assert np.array_equal(s, np.arange(len(s)) * 1_000_000), (s[:5], np.flatnonzero(np.diff(s) != 1_000_000)[:5])
+
+
+def stop(proc, sig=signal.SIGINT, timeout=20.0):
+    from ros_helpers import stop_process
+    return stop_process(proc, sig, timeout)
+
+
+def end_quietly(proc):
+    if proc.alive():
+        proc.popen.send_signal(signal.SIGINT)
+        try:
+            proc.popen.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.popen.kill()
+            proc.popen.wait()
+
+
+# ------------------------------------------------------------------ one recorded crossing
+START = 27.0            # 3 m to go at 5 m/s: 601 samples
+
+
+@pytest.fixture(scope="module")
+def crossing(env, tmp_path_factory):
+    from ros_helpers import start_process, wait_exit
+    d = tmp_path_factory.mktemp("crossing")
+    out = d / "bag"
+    rec = start_recorder(env, d, output=str(out), compression="zstd")
+    sim = None
+    try:
+        wait_for_recorder_ready(rec)
+        sim = start_process(sim_args(START), env, d)
+        assert wait_exit(sim, 60.0) == 0, sim.output()[1]
+        time.sleep(0.5)                        # the last samples in flight
+        _, err = stop(rec)
+    finally:
+        end_quietly(rec)
+        if sim is not None:
+            end_quietly(sim)
+    sim_out, sim_err = sim.output()
+    return out, sim_out + sim_err, err
+
+
+def wait_for_recorder_ready(rec):
+    from ros_helpers import wait_for_output
+    assert wait_for_output(rec, "recording ", 30.0), rec.output()[1]
+
+
+@pytest.mark.ros
+def test_recorded_crossing_reads_back_with_rosbags(crossing):
+    path, sim_log, rec_log = crossing
+    assert (path / "metadata.yaml").is_file() and (path / "bag_0.mcap").is_file()
+    data = read_rosbags(path)
+    t, body, axle = offline(START)
+    n = len(t)
+    assert n == 601 and f"{n} samples published" in sim_log
+    expect = {"/vehicle/body/imu": ("sensor_msgs/msg/Imu", n), "/vehicle/axle/imu": ("sensor_msgs/msg/Imu", n),
+              "/clock": ("rosgraph_msgs/msg/Clock", n), "/bridge/midspan": ("geometry_msgs/msg/Vector3Stamped", n),
+              "/vehicle/odom": ("nav_msgs/msg/Odometry", None),
+              "/bridge/modal_frequencies": ("std_msgs/msg/Float64MultiArray", 1)}
+    assert set(data) == set(expect)
+    for topic, (msgtype, count) in expect.items():
+        assert data[topic][0] == msgtype
+        if count is not None:
+            assert len(data[topic][1]) == count, topic          # recording loss = 0
+    for topic, ref in (("/vehicle/body/imu", body), ("/vehicle/axle/imu", axle)):
+        msgs = data[topic][1]
+        assert_contiguous_from_zero(msgs)                      # stamps k * 1 ms, first to last
+        z = np.array([m.linear_acceleration.z for m in msgs])
+        assert np.max(np.abs(z - ref)) < 1e-9, topic
+        assert np.all(np.diff(data[topic][2]) >= 0)
+    clock = np.array([m.clock.sec * 10**9 + m.clock.nanosec for m in data["/clock"][1]])
+    assert np.array_equal(clock, np.arange(n) * 1_000_000)
+    freqs = data["/bridge/modal_frequencies"][1][0].data
+    assert np.allclose(freqs[:2], [3.829, 15.315], atol=2e-3)  # the latched message (transient local)
+    assert "601" in rec_log and "Traceback" not in rec_log
+
+
+@pytest.mark.ros
+def test_recorded_crossing_is_native_mcap(crossing):
+    from mcap.reader import make_reader
+    path, _, _ = crossing
+    with open(path / "bag_0.mcap", "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        st = summary.statistics
+        assert st.message_count == sum(st.channel_message_counts.values()) > 4 * 601
+        assert st.chunk_count == len(summary.chunk_indexes) >= 1
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert ch.metadata["offered_qos_profiles"].startswith("- history: ")
+        for schema in summary.schemas.values():
+            assert schema.encoding == "ros2msg"
+        imu = next(s for s in summary.schemas.values() if s.name == "sensor_msgs/msg/Imu")
+        text = imu.data.decode()
+        assert text.startswith("# This is a message to hold data from an IMU")
+        assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+        assert "\nMSG: builtin_interfaces/Time\n" in text
+        meta = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        assert meta and "storage_identifier: mcap" in meta[0].metadata["serialized_metadata"]
+        imu_ch = next(c for c in summary.channels.values() if c.topic == "/vehicle/body/imu")
+        assert imu_ch.metadata["topic_type_hash"] == bagmod.type_hash("sensor_msgs/msg/Imu")
+    import yaml
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["bag_0.mcap"]
+    assert info["message_count"] == st.message_count
+    assert info["starting_time"]["nanoseconds_since_epoch"] == st.message_start_time
+    assert info["duration"]["nanoseconds"] == st.message_end_time - st.message_start_time
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    for t in info["topics_with_message_count"]:
+        md = t["topic_metadata"]
+        assert md["type_description_hash"].startswith("RIHS01_") and md["serialization_format"] == "cdr"
+        assert md["offered_qos_profiles"][0]["reliability"] == "reliable"
+    durab = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]["durability"]
+             for t in info["topics_with_message_count"]}
+    assert durab["/bridge/modal_frequencies"] == "transient_local" and durab["/vehicle/body/imu"] == "volatile"
+
+
+@pytest.mark.ros
+def test_bag_cli_info(crossing):
+    path, _, _ = crossing
+    r = subprocess.run([sys.executable, "-m", "vbi_ros.bag_cli", "info", str(path)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "Topic: /vehicle/body/imu | Type: sensor_msgs/msg/Imu | Count: 601" in r.stdout
+
+
+# ------------------------------------------------------------------ signals
+def record_until_signal(env, d, sig, **params):
+    """Record part of a 6 s crossing and stop the recorder with ``sig`` after ~2 s of data."""
+    from ros_helpers import start_process
+    out = d / "bag"
+    rec = start_recorder(env, d, output=str(out), **params)
+    sim = None
+    try:
+        wait_for_recorder_ready(rec)
+        sim = start_process(sim_args(0.0), env, d)
+        wait_subscribed(rec)
+        time.sleep(2.5)
+        if sig == signal.SIGKILL:
+            rec.popen.send_signal(sig)
+            rec.popen.wait(timeout=10)
+        else:
+            stop(rec, sig)
+    finally:
+        end_quietly(rec)
+        if sim is not None:
+            end_quietly(sim)
+    return out
+
+
+@pytest.mark.ros
+def test_sigterm_mid_crossing_leaves_a_valid_bag(env, tmp_path):
+    out = record_until_signal(env, tmp_path, signal.SIGTERM, compression="lz4")
+    data = read_rosbags(out)
+    for topic in IMU_TOPICS:
+        msgs = data[topic][1]
+        assert 1000 <= len(msgs) < 6001, len(msgs)        # mid-crossing, >= 1 s of data
+        assert_contiguous_from_zero(msgs)                  # every sample up to the signal
+    from mcap.reader import make_reader
+    with open(out / "bag_0.mcap", "rb") as f:
+        assert {c.compression for c in make_reader(f).get_summary().chunk_indexes} == {"lz4"}
+
+
+def complete_chunk_messages(path):
+    """Messages in the complete chunks of a damaged file, counted with the mcap library."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.records import Message
+    n = 0
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, emit_chunks=True).records:
+                if isinstance(rec, Chunk):
+                    n += sum(isinstance(r, Message) for r in breakup_chunk(rec))
+        except Exception:   # noqa: BLE001 - the truncation
+            pass
+    return n
+
+
+@pytest.mark.ros
+def test_sigkill_then_recover(env, tmp_path):
+    out = record_until_signal(env, tmp_path, signal.SIGKILL, chunk_size=65536, flush_period=0.5)
+    broken = out / "bag_0.mcap"
+    assert not (out / "metadata.yaml").exists()
+    with pytest.raises(bagmod.BagError, match="bag_0.mcap"):
+        bagmod.BagReader(broken)
+    in_chunks = complete_chunk_messages(broken)
+    assert in_chunks > 3000                                # ~2.5 s x 4 kHz minus the open chunk
+    fixed = tmp_path / "fixed"
+    r = subprocess.run([sys.executable, "-m", "vbi_ros.bag_cli", "recover", str(broken), str(fixed)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    data = read_rosbags(fixed)
+    assert sum(len(v[1]) for v in data.values()) >= in_chunks
+    for topic in IMU_TOPICS:
+        assert_contiguous_from_zero(data[topic][1])
+    assert bagmod.BagReader(fixed).message_count >= in_chunks
+
+
+def test_writer_refuses_existing_output(tmp_path):
+    (tmp_path / "x").mkdir()
+    with pytest.raises(bagmod.BagError, match="already exists"):
+        bagmod.BagWriter(tmp_path / "x")
+
+
+@pytest.mark.ros
+def test_recorder_refuses_existing_output(env, tmp_path):
+    from ros_helpers import wait_exit
+    (tmp_path / "exists").mkdir()
+    rec = start_recorder(env, tmp_path, output=str(tmp_path / "exists"))
+    code = wait_exit(rec, 30.0)
+    out, err = rec.output()
+    assert code != 0 and "already exists" in out + err and "Traceback" not in out + err
+
+
+# ------------------------------------------------------------------ player
+@pytest.fixture(scope="module")
+def ros(env):
+    rclpy = _ros()
+    from rclpy.executors import SingleThreadedExecutor
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("bag_test", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    yield node, ex
+    ex.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+def start_player(env, log_dir, bag, **params):
+    from ros_helpers import start_process
+    args = [sys.executable, "-m", "vbi_ros.player_node", str(bag), "--ros-args"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return start_process(args, env, log_dir)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("rate,clock", [(1.0, True), (2.0, False)], ids=["rate1-clock", "rate2"])
+def test_player_replays_in_order_with_original_spacing(crossing, ros, env, tmp_path, rate, clock):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+    from ros_helpers import Recorder, spin_until, wait_exit
+    node, ex = ros
+    path, _, _ = crossing
+    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    imu = SentTimes(node, Imu, "/vehicle/body/imu", qos)
+    clk = Recorder(node, Clock, "/clock", qos)
+    params = {"rate": rate, "wait_for_subscribers": 1, "topics": "[/vehicle/body/imu,/clock]"}
+    if clock:
+        params["clock_rate"] = 200.0
+    player = start_player(env, tmp_path, path, **params)
+    try:
+        assert spin_until(ex, lambda: len(imu) >= 601 or not player.alive(), 40.0)
+        spin_until(ex, lambda: not player.alive(), 15.0)
+        assert wait_exit(player, 10.0) == 0, player.output()[1]
+    finally:
+        end_quietly(player)
+    spin_until(ex, lambda: False, 0.2)
+    ref = read_rosbags(path)["/vehicle/body/imu"]
+    assert len(imu) == 601
+    assert np.array_equal(stamps_ns(imu.msgs), stamps_ns(ref[1]))            # all, in order
+    assert [m.linear_acceleration.z for m in imu.msgs] == [m.linear_acceleration.z for m in ref[1]]
+    # original spacing: the player's send times (DDS source timestamps) vs log time / rate
+    log = (np.array(ref[2]) - ref[2][0]) / 1e9 / rate
+    sent = (np.array(imu.sent) - imu.sent[0]) / 1e9
+    recorded_span = log[-1] * rate
+    dev = np.abs(sent - log)      # s; a shared 2-core machine: allow rare scheduling hiccups
+    assert np.median(dev) < 0.002 and np.percentile(dev, 90) < 0.02 and dev.max() < 0.25, \
+        (np.median(dev), np.percentile(dev, 90), dev.max())
+    assert sent[-1] == pytest.approx(log[-1], abs=0.05)
+    if clock:          # generated /clock: bag time, monotonic, inside the bag's time range
+        c = np.array([m.clock.sec * 10**9 + m.clock.nanosec for m in clk.msgs])
+        assert len(c) > 50 and np.all(np.diff(c) >= 0)
+        assert c[0] >= ref[2][0] - 10**9 and c[-1] <= ref[2][-1] + 10**9
+        assert (c[-1] - c[0]) / 1e9 == pytest.approx(recorded_span, rel=0.3)
+    else:              # the recorded /clock replayed: sim time 0 .. 0.6 s
+        c = np.array([m.clock.sec * 10**9 + m.clock.nanosec for m in clk.msgs])
+        assert np.array_equal(c, np.arange(601) * 1_000_000)
+    node.destroy_subscription(imu.sub)
+    node.destroy_subscription(clk.sub)
+
+
+class SentTimes:
+    """Messages with their DDS source timestamps (when the player published them)."""
+
+    def __init__(self, node, msg_type, topic, qos):
+        self.msgs, self.sent = [], []
+        self.sub = node.create_subscription(msg_type, topic, self._cb, qos)
+
+    def _cb(self, msg, info):
+        self.msgs.append(msg)
+        self.sent.append(info["source_timestamp"])
+
+    def __len__(self):
+        return len(self.msgs)
+
+
+def _flip(src, dst):
+    data = bytearray(src.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    dst.write_bytes(bytes(data))
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("case", ["missing", "empty", "truncated", "bitflip", "not-mcap", "unknown-type"])
+def test_player_rejects_bad_input(crossing, env, tmp_path, case):
+    from ros_helpers import wait_exit
+    src = crossing[0] / "bag_0.mcap"
+    target = tmp_path / f"{case}.mcap"
+    reason = {"missing": "no such file", "empty": "empty", "truncated": "truncated", "bitflip": "corrupt",
+              "not-mcap": "not an MCAP", "unknown-type": "nothing to play"}[case]
+    if case == "empty":
+        target.write_bytes(b"")
+    elif case == "truncated":
+        target.write_bytes(src.read_bytes()[: src.stat().st_size * 2 // 3])
+    elif case == "bitflip":
+        _flip(src, target)
+    elif case == "not-mcap":
+        target.write_text("rosbag2_bagfile_information: {}\n")
+    elif case == "unknown-type":
+        target = tmp_path / "unknown"
+        with bagmod.BagWriter(target) as w:
+            cid = w.add_topic("/x", "nonexistent_msgs/msg/Thing", definition="int32 a\n",
+                              type_description_hash="")
+            w.write(cid, 1, b"\x00\x01\x00\x00\x01\x00\x00\x00")
+    player = start_player(env, tmp_path, target)
+    code = wait_exit(player, 30.0)
+    out, err = player.output()
+    assert code != 0
+    assert "Traceback" not in out + err
+    line = [ln for ln in err.splitlines() if ln.startswith("player: error: ")]
+    assert len(line) == 1, err
+    assert target.name in line[0] and reason in line[0], line[0]
+    if case == "unknown-type":
+        assert "nonexistent_msgs/msg/Thing" in out + err
+
+
+def test_qos_text_round_trip():
+    q = {"history": "keep_last", "depth": 10, "reliability": "best_effort", "durability": "transient_local",
+         "deadline": {"sec": 1, "nsec": 2}, "liveliness": "automatic", "avoid_ros_namespace_conventions": False}
+    text = bagmod.format_qos_profiles([q])
+    assert text.splitlines()[0] == "- history: keep_last" and "\n  deadline:\n    sec: 1\n    nsec: 2" in text
+    back = bagmod.parse_qos_profiles(text)[0]
+    assert back["reliability"] == "best_effort" and back["lifespan"] == bagmod.INFINITE
+
+
+def test_recover_intact_and_missing(tmp_path):
+    with bagmod.BagWriter(tmp_path / "a", compression="none") as w:
+        cid = w.add_topic("/t", "std_msgs/msg/Float64MultiArray")
+        for k in range(10):
+            w.write(cid, k, b"\x00\x01\x00\x00" + bytes(16))
+    writer, damage = bagmod.recover_bag(tmp_path / "a" / "a_0.mcap", tmp_path / "b")
+    assert damage == "" and writer.message_count == 10
+    with pytest.raises(bagmod.BagError, match="no such file"):
+        bagmod.recover_bag(tmp_path / "nope.mcap", tmp_path / "c")
+    shutil.rmtree(tmp_path / "b")

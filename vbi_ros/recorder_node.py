@@ -1,0 +1,309 @@
+"""ROS 2 node ``recorder``: records topics into a rosbag2-compatible MCAP bag (vbi_ros.bag).
+
+Subscribes to every topic of ``topics`` as soon as a publisher appears on the graph (the
+type comes from the graph), receives the SERIALIZED messages (``raw=True``: no decode /
+re-encode) and writes them to the bag directory ``output`` (``<output>/<name>_0.mcap`` +
+``metadata.yaml``, see :mod:`vbi_ros.bag`).
+
+QoS, as ``ros2 bag record`` adapts it to the offers: reliable if every publisher of the
+topic is reliable (else best effort), transient local if every publisher is (latched
+topics such as ``bridge/modal_frequencies``), keep-last ``queue_depth`` (10000: 10 s of a
+1 kHz stream).  Each callback also drains the subscription's backlog
+(``handle.take_message(type, True)`` in a loop), which keeps up with several 1 kHz
+streams.
+
+Log time (``log_time``): ``receive`` = the time the message was received (system clock,
+or the node clock under ``use_sim_time``), as rosbag2 does; ``sim`` = the message's
+``header.stamp`` (or ``rosgraph_msgs/Clock.clock``), for types without a stamp the last
+``/clock`` value received (else the receive time).  Publish time = the DDS source
+timestamp, sequence = the publication sequence number.
+
+SIGINT / SIGTERM: take what is still queued, finish the MCAP (summary, footer), write
+metadata.yaml, exit 0.  SIGKILL: every chunk finished so far is on disk (chunks close at
+``chunk_size`` bytes or every ``flush_period`` s); ``vbi-bag recover`` rescues them.
+An existing ``output`` is never overwritten (exit 1 with the reason).
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import struct
+import sys
+import time
+from typing import Any
+
+
+from vbi_ros import bag as bagmod
+from vbi_ros import ros_parameters
+from vbi_ros.params import Parameter, ParameterError, ParameterSchema, StringArrayParameter
+
+#: every topic vbi_ros publishes (relative names resolve in the recorder's namespace)
+VBI_TOPICS = ("vehicle/body/imu", "vehicle/axle/imu", "vehicle/odom", "bridge/midspan",
+              "bridge/modal_frequencies", "identification/frequencies",
+              "identification/crossing_frequencies", "identification/spectrum", "/diagnostics",
+              "/clock")
+#: topics ``*`` never records
+HIDDEN = ("/rosout", "/parameter_events")
+
+P = Parameter
+RECORDER_SCHEMA = ParameterSchema("recorder", [
+    StringArrayParameter("topics", tuple, VBI_TOPICS, "", "Topics to record ('*' = every topic "
+                         "on the graph except /rosout and /parameter_events)"),
+    P("output", str, "", "", "Bag directory to create (must not exist); '' = "
+      "bags/vbi_YYYY_MM_DD-HH_MM_SS"),
+    P("compression", str, "zstd", "", "MCAP chunk compression", choices=bagmod.COMPRESSIONS),
+    P("chunk_size", int, bagmod.DEFAULT_CHUNK_SIZE, "B", "Uncompressed chunk size that closes a chunk",
+      minimum=1024, maximum=1 << 30),
+    P("flush_period", float, 1.0, "s", "Close the current chunk at least this often (wall clock; "
+      "bounds what a SIGKILL loses); 0 = only by size", minimum=0.0, maximum=3600.0),
+    P("log_time", str, "receive", "", "MCAP log time: receive time, or sim = header stamp / /clock",
+      choices=("receive", "sim")),
+    P("queue_depth", int, 10000, "1", "Keep-last depth of every subscription", minimum=1, maximum=1_000_000),
+    P("discovery_period", float, 0.05, "s", "How often the graph is checked for new topics",
+      minimum=0.001, maximum=10.0),
+])
+
+DRAIN_MAX = 5000
+
+
+def import_message_type(type_name: str):
+    """The Python class of ``pkg/msg/Type``; raises ImportError/AttributeError/ValueError."""
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"type name {type_name!r} is not pkg/msg/Type")
+    module = importlib.import_module(f"{parts[0]}.{parts[1]}")
+    return getattr(module, parts[2])
+
+
+def qos_to_dict(q) -> dict[str, Any]:
+    """An rclpy QoSProfile as the mapping vbi_ros.bag writes (rosbag2 v9 names)."""
+    from rclpy.duration import Infinite
+
+    def t(d):
+        if d is None or d == Infinite or d.nanoseconds >= 9223372036854775807:
+            return dict(bagmod.INFINITE)
+        s, ns = divmod(int(d.nanoseconds), 1_000_000_000)
+        return {"sec": s, "nsec": ns}
+
+    raw = {"history": int(q.history), "depth": int(q.depth), "reliability": int(q.reliability),
+           "durability": int(q.durability), "deadline": t(q.deadline), "lifespan": t(q.lifespan),
+           "liveliness": int(q.liveliness), "liveliness_lease_duration": t(q.liveliness_lease_duration),
+           "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+    return bagmod.parse_qos_profiles([raw])[0]
+
+
+def _stamp_first(definition: str) -> bool:
+    """True if the type's first field is a Header or a Time (stamp at CDR offset 4)."""
+    for line in definition.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        if line.startswith("="):
+            return False
+        return line.split()[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
+    return False
+
+
+def cdr_stamp_ns(data: bytes) -> int | None:
+    """sec/nanosec at the start of a CDR message (after the 4-byte encapsulation)."""
+    if len(data) < 12:
+        return None
+    fmt = "<iI" if data[1] & 1 else ">iI"
+    sec, nsec = struct.unpack_from(fmt, data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def default_output() -> str:
+    return os.path.join("bags", time.strftime("vbi_%Y_%m_%d-%H_%M_%S"))
+
+
+class _Topic:
+    __slots__ = ("name", "type_name", "msg_type", "sub", "channel", "stamped", "count")
+
+
+def make_recorder_node():
+    """Build the Recorder class lazily (keeps ``import vbi_ros.recorder_node`` ROS-light)."""
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    class Recorder(Node):
+        """See the module docstring."""
+
+        def __init__(self):
+            super().__init__("recorder")
+            self.values = v = ros_parameters.declare_schema(self, RECORDER_SCHEMA)
+            ros_parameters.schema_guard(self, RECORDER_SCHEMA)
+            self.use_sim_time = self.get_parameter("use_sim_time").value
+            self.sim_log_time = v["log_time"] == "sim"
+            output = v["output"] or default_output()
+            self.writer = bagmod.BagWriter(output, compression=v["compression"], chunk_size=v["chunk_size"],
+                                           flush_period=v["flush_period"])
+            self.all_topics = "*" in v["topics"]
+            self.wanted = {self.resolve_topic_name(t) for t in v["topics"] if t != "*"}
+            self.topics: dict[str, _Topic] = {}
+            self.last_clock_ns: int | None = None
+            self.received = 0
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(v["discovery_period"], self.discover, clock=steady)
+            self.get_logger().info(
+                f"recording {'every topic' if self.all_topics else ', '.join(sorted(self.wanted))} "
+                f"to '{self.writer.path}' ({v['compression']}, chunks of {v['chunk_size']} B, "
+                f"log time {v['log_time']})")
+            self.discover()
+
+        # -- graph -------------------------------------------------------------------
+        def discover(self) -> None:
+            for name, types in self.get_topic_names_and_types():
+                if name in self.topics:
+                    continue
+                if not (name in self.wanted or (self.all_topics and name not in HIDDEN)):
+                    continue
+                infos = self.get_publishers_info_by_topic(name)
+                if not infos:
+                    continue
+                self._subscribe(name, types, infos)
+
+        def _subscribe(self, name: str, types, infos) -> None:
+            type_name = infos[0].topic_type
+            if len(set(types)) > 1:
+                self.get_logger().warning(f"topic {name} has several types {types}; recording {type_name}")
+            infos = [i for i in infos if i.topic_type == type_name]
+            t = _Topic()
+            t.name, t.type_name, t.count = name, type_name, 0
+            self.topics[name] = t          # also marks failures: tried once
+            try:
+                t.msg_type = import_message_type(type_name)
+                definition = bagmod.message_definition(type_name)
+            except (ImportError, AttributeError, ValueError, LookupError, OSError) as exc:
+                self.get_logger().error(f"cannot record {name}: type {type_name} not available ({exc})")
+                t.sub = None
+                return
+            t.stamped = _stamp_first(definition)
+            offered = [qos_to_dict(i.qos_profile) for i in infos]
+            hashes = {str(i.topic_type_hash) for i in infos} - {"", "INVALID"}
+            type_hash = next(iter(hashes)) if len(hashes) == 1 else bagmod.type_hash(type_name)
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.values["queue_depth"],
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            t.channel = self.writer.add_topic(name, type_name, offered, type_description_hash=type_hash,
+                                              definition=definition)
+            t.sub = None
+
+            def callback(msg, info, t=t):
+                self._handle(t, msg, info)
+                handle = t.sub.handle
+                with handle:
+                    for _ in range(DRAIN_MAX):
+                        taken = handle.take_message(t.msg_type, True)
+                        if taken is None:
+                            break
+                        self._handle(t, taken[0], taken[1])
+
+            t.sub = self.create_subscription(t.msg_type, name, callback, qos, raw=True)
+            self.get_logger().info(
+                f"subscribed to {name} [{type_name}] ({'reliable' if reliable else 'best effort'}"
+                f"{', transient local' if latched else ''})")
+
+        # -- messages ----------------------------------------------------------------
+        def _handle(self, t: _Topic, data: bytes, info) -> None:
+            recv = info.get("received_timestamp") if info else None
+            if self.use_sim_time or not recv:
+                recv = self.get_clock().now().nanoseconds
+            log_time = recv
+            if t.stamped:
+                stamp = cdr_stamp_ns(data)
+                if t.name == "/clock" and stamp is not None:
+                    self.last_clock_ns = stamp
+                if self.sim_log_time and stamp is not None:
+                    log_time = stamp
+            elif self.sim_log_time and self.last_clock_ns is not None:
+                log_time = self.last_clock_ns
+            src = (info.get("source_timestamp") if info else None) or recv
+            seq = (info.get("publication_sequence_number") if info else None) or 0
+            self.writer.write(t.channel, log_time, data, src, seq)
+            t.count += 1
+            self.received += 1
+
+        def drain_all(self) -> None:
+            """Take whatever is still queued (at shutdown)."""
+            for t in list(self.topics.values()):
+                if t.sub is None:
+                    continue
+                try:
+                    with t.sub.handle:
+                        while True:
+                            taken = t.sub.handle.take_message(t.msg_type, True)
+                            if taken is None:
+                                break
+                            self._handle(t, taken[0], taken[1])
+                except Exception:  # noqa: BLE001 - context already gone: nothing more to take
+                    pass
+
+        def finish(self) -> None:
+            self.writer.close()
+            counts = ", ".join(f"{t.name} {t.count}" for t in self.topics.values() if t.sub is not None)
+            self.get_logger().info(f"bag '{self.writer.path}' closed: {self.writer.message_count} messages "
+                                   f"({counts or 'no topics'})")
+
+    return Recorder
+
+
+def main(args=None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    # rclpy 7.1.6 (Jazzy): init() returns None.  Own SIGINT/SIGTERM handlers: the context
+    # must stay valid after the signal so the queued messages can still be taken.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stop["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    logger = rclpy.logging.get_logger("recorder")
+    try:
+        node = make_recorder_node()()
+    except ParameterError as exc:
+        logger.fatal(f"invalid parameter: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    except bagmod.BagError as exc:
+        logger.fatal(f"cannot record: {exc}")
+        rclpy.try_shutdown()
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    code = 0
+    try:
+        while stop["signal"] is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            node.writer.maybe_flush()
+        node.drain_all()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # noqa: BLE001 - report, still close the bag
+        logger.error(f"recording stopped by an error: {type(exc).__name__}: {exc}")
+        code = 1
+    finally:
+        try:
+            node.finish()
+        except Exception as exc:  # noqa: BLE001
+            logger.error(f"could not finish the bag: {exc}")
+            code = 1
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
