@@ -8,7 +8,7 @@ PIP    := $(VENV)/bin/pip
 CONFIG ?= config/paper.yaml
 OUT    ?= results
 
-.PHONY: setup setup-test scan test bench clean
+.PHONY: setup setup-test scan test bench bag clean
 
 $(VENV)/.runtime: requirements.txt setup.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,12 @@ scan: setup
 	mkdir -p $(OUT)
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	  $(VENV)/bin/vbi-scan $(CONFIG) --json $(OUT)/scan.json
+
+# regenerate the shipped bag (bags/paper_crossing): one crossing of the paper case, recorded
+bag: setup
+	rm -rf bags/paper_crossing
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
+	  $(VENV)/bin/vbi-scan config/paper.yaml --record bags/paper_crossing --json bags/paper_crossing.json
 
 test: setup-test
 	$(PY) -m pytest -q --timeout=600

@@ -1,0 +1,123 @@
+"""MCAP replay tests on the shipped bag (bags/paper_crossing, made by `make bag`).
+
+* an independent reader (rosbags) finds every topic, type, count and stamp expected, and
+  the decoded Imu samples equal the simulator's offline output sample for sample;
+* playing the bag into a freshly started identifier (separate processes) gives the
+  frequencies the identifier found live, each within 0.5 %.
+"""
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from ros_helpers import apply_env, ros_env, spin_until, start_node_module, start_process, wait_exit  # noqa: E402
+from vbi_ros.params import load_parameter_file  # noqa: E402
+from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+BAG = ROOT / "bags" / "paper_crossing"
+CONFIG = ROOT / "config" / "paper.yaml"
+N = 6001  # samples of the paper crossing: 30 m at 5 m/s, 1 kHz, t = 0..6 s
+
+
+def read_bag(path):
+    out = {}
+    with AnyReader([Path(path)]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for conn, _, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return types, out
+
+
+def stamp(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    assert (BAG / "metadata.yaml").is_file(), "shipped bag missing: run `make bag`"
+    return read_bag(BAG)
+
+
+def test_shipped_bag_topics_types_counts(shipped):
+    types, msgs = shipped
+    expected = {"/vehicle/body/imu": ("sensor_msgs/msg/Imu", N), "/vehicle/axle/imu": ("sensor_msgs/msg/Imu", N),
+                "/clock": ("rosgraph_msgs/msg/Clock", N), "/bridge/midspan": ("geometry_msgs/msg/Vector3Stamped", N),
+                "/vehicle/odom": ("nav_msgs/msg/Odometry", 601),
+                "/bridge/modal_frequencies": ("std_msgs/msg/Float64MultiArray", 1),
+                "/identification/crossing_frequencies": ("std_msgs/msg/Float64MultiArray", 1)}
+    for topic, (typ, count) in expected.items():
+        assert types[topic] == typ
+        assert len(msgs[topic]) == count, topic
+    for topic in ("/vehicle/body/imu", "/vehicle/axle/imu", "/bridge/midspan", "/vehicle/odom"):
+        t = np.array([stamp(m) for m in msgs[topic]])
+        assert t[0] == pytest.approx(0.0, abs=1e-9) and t[-1] == pytest.approx(6.0, abs=1e-9), topic
+        assert np.all(np.diff(t) > 0), topic
+    assert len(msgs["/identification/frequencies"]) >= 10   # a hop every 0.5 s
+    assert "/diagnostics" in msgs
+
+
+def test_shipped_imu_matches_the_simulator(shipped):
+    _, msgs = shipped
+    params = load_parameter_file(CONFIG, BRIDGE_SIM_SCHEMA)
+    ref = stepper_from_params(params).run()
+    g = params["gravity"]
+    for topic, name in (("/vehicle/body/imu", "body_acc"), ("/vehicle/axle/imu", "axle_acc")):
+        m = msgs[topic]
+        z = np.array([x.linear_acceleration.z for x in m])
+        np.testing.assert_allclose(z, ref[name] + g, rtol=0, atol=1e-9, err_msg=topic)
+        t = np.array([stamp(x) for x in m])
+        np.testing.assert_allclose(t, ref["t"], atol=1e-9)
+        assert all(x.orientation_covariance[0] == -1.0 for x in m[:10])
+
+
+@pytest.mark.ros
+def test_replay_into_fresh_identifier_gives_live_frequencies(shipped, tmp_path):
+    _, msgs = shipped
+    live = list(msgs["/identification/crossing_frequencies"][-1].data)
+    assert len(live) >= 3
+    env = ros_env()
+    apply_env(env)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("replay_test", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    got = []
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(Float64MultiArray, "/identification/crossing_frequencies",
+                             lambda m: got.append(list(m.data)), latched)
+    ident = start_process([sys.executable, "-m", "vbi_ros.identifier_node", "--ros-args",
+                           "--params-file", str(CONFIG)], env, tmp_path)
+    player = None
+    try:
+        player = start_process([sys.executable, "-m", "vbi_ros.player_node", str(BAG), "--ros-args",
+                                "-p", "topics:=[/vehicle/body/imu, /vehicle/odom]", "-p", "rate:=2.0",
+                                "-p", "wait_for_subscribers:=1"], env, tmp_path)
+        assert wait_exit(player, 60) == 0, player.output()[1]
+        assert spin_until(ex, lambda: bool(got), 15.0), "no crossing estimate from the replay"
+    finally:
+        for p in (player, ident):
+            if p is not None and p.alive():
+                p.popen.send_signal(signal.SIGINT)
+                try:
+                    p.popen.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.popen.kill()
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    replayed = got[-1]
+    assert len(replayed) == len(live), (live, replayed)
+    for f_live, f_replay in zip(live, replayed):
+        assert f_replay == pytest.approx(f_live, rel=5e-3)
