@@ -36,6 +36,7 @@ setup(
             "recorder = vbi_ros.recorder_node:main",
             "player = vbi_ros.player_node:main",
             "vbi-bag = vbi_ros.bag_cli:main",
+            "vbi-plot = vbi_ros.plot_cli:main",
         ],
     },
 )

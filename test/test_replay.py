@@ -19,7 +19,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import apply_env, ros_env, spin_until, start_node_module, start_process, wait_exit  # noqa: E402
+from ros_helpers import apply_env, ros_env, spin_until, start_process, wait_exit  # noqa: E402
 from vbi_ros.params import load_parameter_file  # noqa: E402
 from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params  # noqa: E402
 
