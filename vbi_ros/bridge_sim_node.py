@@ -8,9 +8,12 @@ numba kernel loads in 0.2-4 s), so the schedule starts on time; a sample that fa
 it (this process stalled) goes out at most ``CATCH_UP`` times faster than real time until
 the schedule is met again, never in one burst that would overflow a subscriber's queue
 (the default depth 10 holds 10 ms at 1 kHz).  At real-time factor 0 the node publishes
-``ACK_CHUNK`` samples, then waits (up to ``ACK_TIMEOUT`` per topic) until every reliable
-reader acknowledged them (Fast DDS acknowledges on its heartbeat, often slower than that); an acknowledged sample is in the reader's queue, not yet taken, so a
-reader with a small KEEP_LAST queue that does not keep up still drops samples.
+as fast as it can step (servicing callbacks every ``ACK_CHUNK`` samples) and waits for the
+reliable readers' acknowledgements only at the end: waiting for them per chunk
+(``wait_for_all_acked``) cost up to its timeout each time with Fast DDS here, slower than
+real time.  A reader that does not keep up with that pace drops samples from its KEEP_LAST
+queue; the identifier and the recorder take their queues in bulk and lose none
+(``bench/speed.py --ros``).
 SIGINT and SIGTERM end the node with exit status 0.  Parameters:
 :data:`vbi_ros.scenario.BRIDGE_SIM_SCHEMA` (see ``config/paper.yaml``); conventions:
 docs/conventions.md.
@@ -62,10 +65,8 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: samples published between two waits for acknowledgement at real_time_factor 0
+#: samples published between two executor spins at real_time_factor 0
 ACK_CHUNK = 200
-#: longest wait for acknowledgements per topic at real_time_factor 0, s
-ACK_TIMEOUT = 0.25
 #: after a stall, samples go out at most this many times faster than real time until on schedule
 CATCH_UP = 2.0
 
@@ -226,15 +227,15 @@ class BridgeSim(Node):
                 self.publish_sample(s, t, index)
                 index += 1
                 if rtf == 0.0 and index % ACK_CHUNK == 0:
-                    self._wait_acked(ACK_TIMEOUT)
+                    executor.spin_once(timeout_sec=0.0)
                     executor.spin_once(timeout_sec=0.0)
             sim_offset += (self.stepper.n_samples) * self.dt
             pass_index += 1
             self.get_logger().info(f"pass {pass_index} done: {self.samples_published} samples published")
         self._wait_acked(1.0)
 
-    def _wait_acked(self, timeout: float) -> None:
-        for pub in (self.body_pub, self.axle_pub, self.mid_pub, self.odom_pub):
+    def _wait_acked(self, timeout: float, publishers=None) -> None:
+        for pub in publishers or (self.body_pub, self.axle_pub, self.mid_pub, self.odom_pub):
             pub.wait_for_all_acked(Duration(seconds=timeout))
 
 

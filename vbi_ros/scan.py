@@ -49,6 +49,8 @@ class ScanResult:
     true_frequencies: list[float] = field(default_factory=list)
     identified: list[float] = field(default_factory=list)
     exit_codes: dict[str, int] = field(default_factory=dict)
+    #: CPU time (user + system, s) of each process
+    cpu_seconds: dict[str, float] = field(default_factory=dict)
     #: the identifier's last /diagnostics key-values (samples received, gaps, ...)
     identifier_diagnostics: dict[str, str] = field(default_factory=dict)
 
@@ -129,23 +131,43 @@ class _Listener:
         self.rclpy.try_shutdown()
 
 
-def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+#: CPU seconds (user + system) of each finished child, by pid (filled by _poll)
+_CPU: dict[int, float] = {}
+
+
+def _poll(proc: subprocess.Popen) -> int | None:
+    """``proc.poll()`` that also keeps the child's CPU time (``os.wait4`` rusage)."""
+    if proc.returncode is None:
         try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.terminate()
-            try:
-                proc.wait(5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        except ChildProcessError:
+            return proc.poll()
+        if pid:
+            _CPU[proc.pid] = usage.ru_utime + usage.ru_stime
+            proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode
+
+
+def _wait(proc: subprocess.Popen, timeout: float) -> int | None:
+    end = time.monotonic() + timeout
+    while _poll(proc) is None and time.monotonic() < end:
+        time.sleep(0.02)
+    return proc.returncode
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
+    """SIGINT, then SIGTERM, then SIGKILL; the exit code."""
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        if _poll(proc) is not None:
+            break
+        proc.send_signal(sig)
+        _wait(proc, wait)
     return proc.returncode
 
 
 def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, ros_args=(),
-             namespace: str = "/", passes: int | None = None, log=print) -> ScanResult:
+             namespace: str = "/", passes: int | None = None, real_time_factor: float | None = None,
+             log=print) -> ScanResult:
     """Start the scan's processes, wait for the result, stop them; the collected result."""
     cfg = str(Path(config).resolve())
     extra = list(ros_args)
@@ -166,14 +188,16 @@ def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, 
                     *ns_args, *extra]
         if passes is not None:
             sim_args += ["-p", f"simulation.passes:={passes}"]
+        if real_time_factor is not None:
+            sim_args += ["-p", f"simulation.real_time_factor:={float(real_time_factor)}"]
         procs["bridge_sim"] = subprocess.Popen(executable("bridge_sim") + sim_args)
         deadline = time.monotonic() + timeout
         sim = procs["bridge_sim"]
-        while sim.poll() is None and time.monotonic() < deadline:
-            if any(p.poll() not in (None, 0) for n, p in procs.items() if n != "bridge_sim"):
+        while _poll(sim) is None and time.monotonic() < deadline:
+            if any(_poll(p) not in (None, 0) for n, p in procs.items() if n != "bridge_sim"):
                 break
             time.sleep(0.1)
-        if sim.poll() is None:
+        if _poll(sim) is None:
             log("vbi-scan: simulator did not finish in time; stopping")
         elif sim.returncode == 0:
             # the identifier closes the crossing when the wheel leaves the bridge or
@@ -189,6 +213,7 @@ def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, 
         for name in ("bridge_sim", "recorder", "identifier"):
             if name in procs:
                 result.exit_codes[name] = _stop(procs[name])
+                result.cpu_seconds[name] = _CPU.get(procs[name].pid, float("nan"))
         listener.close()
     return result
 

@@ -86,8 +86,8 @@ SIMULATION_PARAMETERS = [
 #: parameters of the ``bridge_sim`` node only (the offline CLI accepts and ignores them)
 NODE_PARAMETERS = [
     P("simulation.real_time_factor", float, 1.0, "1", "Simulated seconds per wall-clock second: 1 real "
-      "time, larger is faster, 0 as fast as possible (pausing every 200 samples for reliable "
-      "readers' acknowledgements; readers with small queues that do not keep up lose samples)",
+      "time, larger is faster, 0 as fast as the simulator can publish (readers that do not keep up "
+      "lose samples from their queues)",
       0.0, 1000.0, read_only=False),
     P("simulation.passes", int, 1, "1", "Crossings in a row (0 = until stopped); each starts from the "
       "initial state, sim time keeps running", 0, 10**9),
