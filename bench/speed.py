@@ -78,8 +78,8 @@ def main() -> int:
         p = dict(base, **{"bridge.elements": ne, "road.profile": "smooth", "vehicle.model": "two_mass",
                           "solver.substeps": 1})
         row = {}
-        for method, limit in (("fast", None), ("banded", 3000), ("dense", 300 if ne <= 640 else
-                                                                      (0 if args.quick else 20))):
+        dense_steps = {40: 300, 160: 20, 640: 3, 2560: 0 if args.quick else 2}[ne]
+        for method, limit in (("fast", None), ("banded", 3000), ("dense", dense_steps)):
             if limit == 0:
                 row[method] = float("nan")
                 continue
