@@ -45,8 +45,7 @@ import time
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -57,7 +56,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from vbi_ros.params import ParameterError
+from vbi_ros.node_main import create_node_or_none, shutdown_cleanly
 from vbi_ros.ros_parameters import declare_schema, schema_guard
 from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
 
@@ -240,31 +239,16 @@ class BridgeSim(Node):
 
 
 def main(args=None) -> int:
-    # Jazzy's rclpy.init() returns None (no context manager): init / try / try_shutdown.
     rclpy.init(args=args)
-    try:
-        node = BridgeSim()
-    except ParameterError as exc:
-        rclpy.logging.get_logger("bridge_sim").fatal(f"invalid parameter: {exc}")
-        rclpy.try_shutdown()
+    node = create_node_or_none(BridgeSim, "bridge_sim")
+    if node is None:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    try:
+    with shutdown_cleanly(node, executor):
         node.run(executor)
         if not node.params["simulation.exit_when_done"]:
             executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        # SIGTERM (and SIGINT) shut the context down from rclpy's signal handler, which
-        # can land between the rclpy.ok() check and a publish or wait: a clean stop too
-        if rclpy.ok():
-            raise
-    finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 

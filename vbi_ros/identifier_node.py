@@ -40,7 +40,6 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -50,7 +49,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from vbi_ros.identification import IDENTIFIER_NODE_SCHEMA, SlidingIdentifier, config_from_parameters
-from vbi_ros.params import ParameterError
+from vbi_ros.node_main import create_node_or_none, shutdown_cleanly
 from vbi_ros.ros_parameters import declare_schema, ros_value, schema_guard
 
 #: most queued Imu messages taken in one callback (keeps timers and services responsive)
@@ -98,6 +97,7 @@ class Identifier(Node):
         self._odom = None          # (stamp, x, vx)
         self._on_bridge = False
         self._off_bridge = 0       # samples dropped because the odometry said off-bridge
+        self._wrong_frame = 0      # samples skipped: frame_id is not expected_frame_id
         if v["use_odometry"]:
             self.create_subscription(Odometry, v["odom_topic"], self._on_odom, 50)
 
@@ -145,6 +145,10 @@ class Identifier(Node):
 
     def _handle_imu(self, msg: Imu) -> None:
         self._last_input = time.monotonic()
+        frame = self._values["expected_frame_id"]
+        if frame and msg.header.frame_id != frame:
+            self._wrong_frame += 1
+            return
         t = _stamp(msg.header)
         value = msg.linear_acceleration.z
         if self._values["use_odometry"]:
@@ -215,7 +219,7 @@ class Identifier(Node):
 
     def _publish_diagnostics(self) -> None:
         s = self._ident.stats
-        problems = s.non_finite + s.out_of_order + s.duplicates + s.gaps
+        problems = s.non_finite + s.out_of_order + s.duplicates + s.gaps + self._wrong_frame
         status = DiagnosticStatus(
             name="identifier: input", hardware_id=self.resolve_topic_name(self._values["input_topic"]))
         if s.received == 0:
@@ -223,7 +227,7 @@ class Identifier(Node):
         elif problems:
             status.level, status.message = DiagnosticStatus.WARN, (
                 f"input anomalies: {s.non_finite} non-finite, {s.out_of_order} out of order, "
-                f"{s.duplicates} duplicates, {s.gaps} gaps")
+                f"{s.duplicates} duplicates, {s.gaps} gaps, {self._wrong_frame} in the wrong frame")
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
         rate = s.effective_rate()
@@ -232,6 +236,7 @@ class Identifier(Node):
             "non_finite": s.non_finite, "out_of_order": s.out_of_order,
             "duplicates": s.duplicates, "gaps": s.gaps, "gap_samples_filled": s.filled,
             "stamp_restarts": s.restarts, "off_bridge": self._off_bridge,
+            "wrong_frame": self._wrong_frame,
             "effective_rate_hz": f"{rate:.3f}" if math.isfinite(rate) else "nan",
             "crossings": s.crossings,
             "in_crossing": str(self._ident.in_crossing).lower(),
@@ -245,29 +250,13 @@ class Identifier(Node):
         self._pub_diag.publish(msg)
 
 
-def main(args=None):
-    # rclpy 7.1.6 (Jazzy): rclpy.init() returns None, not a context manager, so the
-    # ``with rclpy.init(args=args):`` form of later distributions does not work here.
+def main(args=None) -> int:
     rclpy.init(args=args)
-    try:
-        node = Identifier()
-    except ParameterError as exc:
-        rclpy.logging.get_logger("identifier").fatal(f"invalid parameter: {exc}")
-        rclpy.try_shutdown()
+    node = create_node_or_none(Identifier, "identifier")
+    if node is None:
         return 2
-    try:
+    with shutdown_cleanly(node):
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # SIGTERM/SIGINT shut the context down asynchronously: a callback that was running
-        # then (publishing, or the executor building its wait set) fails with an RCLError.
-        # That is a clean shutdown; anything raised while the context is valid is not.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 

@@ -1,0 +1,54 @@
+"""The start-up and shutdown pattern shared by the vbi_ros nodes' ``main()``.
+
+rclpy 7.1.6 (Jazzy): ``rclpy.init()`` returns None (no ``with rclpy.init():``), so a
+``main`` is ``rclpy.init`` → :func:`create_node_or_none` → ``with shutdown_cleanly(node):``
+spin.  A refused parameter ends the process with exit status 2 and one FATAL line naming
+it; Ctrl-C and SIGTERM end it with status 0 and no traceback.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Callable, Iterator, TypeVar
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from .params import ParameterError
+
+N = TypeVar("N", bound=Node)
+
+__all__ = ["create_node_or_none", "shutdown_cleanly"]
+
+
+def create_node_or_none(factory: Callable[[], N], name: str) -> N | None:
+    """``factory()``, or None after logging why its parameters were refused."""
+    try:
+        return factory()
+    except ParameterError as exc:
+        rclpy.logging.get_logger(name).fatal(f"invalid parameter: {exc}")
+        rclpy.try_shutdown()
+        return None
+
+
+@contextmanager
+def shutdown_cleanly(node: Node, executor=None) -> Iterator[None]:
+    """Run the body; a signal-driven shutdown is a clean exit; always tear down.
+
+    SIGINT/SIGTERM shut the context down from rclpy's signal handler, which can land
+    inside a callback (publishing, building a wait set) and raise an RCLError there:
+    an exception raised once the context is no longer valid is such a stop, anything
+    raised while it is valid is re-raised.
+    """
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
