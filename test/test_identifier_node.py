@@ -78,9 +78,9 @@ def diag_values(msg):
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
-def imu(t, z):
+def imu(t, z, frame="body"):
     m = Imu()
-    m.header.frame_id = "body"
+    m.header.frame_id = frame
     sec = math.floor(t)
     m.header.stamp.sec = int(sec)
     m.header.stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
@@ -192,6 +192,31 @@ def test_diagnostics_count_malformed_input(ros, start):
     assert float(v["effective_rate_hz"]) == pytest.approx(FS, rel=5e-3)
     assert diags.msgs[-1].status[0].level == DiagnosticStatus.WARN   # anomalies seen
     assert "11.0" in v["last_crossing_frequencies_hz"]
+    stop_process(proc)
+
+
+def test_messages_in_the_wrong_frame_are_counted_and_skipped(ros, start):
+    node, ex = ros
+    proc = start(input_timeout=0.3, input_reliability="reliable", expected_frame_id="body")
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    diags = Collector(node, DiagnosticArray, "/diagnostics", 50)
+    crossing = Collector(node, Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    wait_connected(node, ex, pub, proc)
+    t0 = time.monotonic()
+    for i, (t, z) in enumerate(signal_samples(2.0, [(11.0, 1.0)])):
+        pub.publish(imu(t, z))
+        if i % 100 == 50:
+            pub.publish(imu(t + 0.0005, 100.0, frame="axle"))   # another sensor's sample
+        if i % 20 == 19:
+            ex.spin_once(timeout_sec=0.0)
+            ahead = (i + 1) / (FS * 2.0) - (time.monotonic() - t0)
+            if ahead > 0:
+                time.sleep(ahead)
+    assert spin_until(ex, lambda: crossing.msgs and diags.msgs
+                      and diag_values(diags.msgs[-1]).get("crossings") == "1", 10.0)
+    v = diag_values(diags.msgs[-1])
+    assert v["wrong_frame"] == "20" and v["out_of_order"] == "0" and v["gaps"] == "0", v
+    assert any(abs(f - 11.0) < 0.05 for f in crossing.msgs[-1].data), crossing.msgs[-1].data
     stop_process(proc)
 
 

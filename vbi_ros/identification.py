@@ -209,6 +209,9 @@ def _check_nyquist(values: Mapping[str, Any]) -> None:
 _NODE_PARAMETERS = [
     Parameter("input_topic", str, "vehicle/body/imu", "1",
               "sensor_msgs/Imu topic; linear_acceleration.z (REP 145, includes gravity) is analysed"),
+    Parameter("expected_frame_id", str, "", "1",
+              "frame_id the input Imu messages must carry ('' = any); others are counted as "
+              "wrong_frame and skipped"),
     Parameter("input_reliability", str, "best_effort", "1",
               "QoS reliability of the input subscription (best_effort matches any publisher)",
               choices=("best_effort", "reliable")),
