@@ -58,6 +58,9 @@ def test_paper_configs_are_the_papers_cases():
     ("road: {profile: file, file: /nonexistent.csv}", "road.file", ["/nonexistent.csv", "not found"]),
     ("road: {iso_class: Z}", "road.iso_class", ["'Z'", "'A'"]),
     ("vehicle: {contact_moment: 1}", "vehicle.contact_moment", ["true or false"]),
+    ("{road: {profile: iso8608, max_wavenumber: 100.0}, vehicle: {speed: 20.0}}", "solver.substeps",
+     ["integer >= 4", "shortest wavelength 10 mm"]),
+    ("{road: {profile: sine, sine_wavelength: 0.005}}", "solver.substeps", ["integer >= 2"]),
 ])
 def test_bad_values_are_refused_with_name_value_and_range(tmp_path, line, name, words):
     path = write(tmp_path, line)

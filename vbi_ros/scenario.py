@@ -112,7 +112,8 @@ NODE_ONLY = frozenset(p.name for p in NODE_PARAMETERS)
 
 
 def _check_consistency(v: Mapping[str, Any]) -> None:
-    """Cross-field rules: ISO band order, profile file given, time step vs modes, start."""
+    """Cross-field rules: ISO band order, profile file given, time step vs modes, road
+    sampling along the wheel path vs the road's shortest wavelength, start position."""
     if v["road.profile"] == "iso8608" and not v["road.max_wavenumber"] > v["road.min_wavenumber"]:
         raise ParameterError("road.max_wavenumber", v["road.max_wavenumber"],
                              f"> road.min_wavenumber = {v['road.min_wavenumber']:g} cycles/m",
@@ -132,6 +133,20 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
         raise ParameterError("solver.time_step", v["solver.time_step"], f"(0, {dt_max:.6g}) s",
                              f"sampling cannot resolve bridge mode {REPORTED_MODES} "
                              f"({f[-1]:.4g} Hz): Nyquist frequency must exceed it")
+    # the wheel path is sampled at every internal step, v·Δt/n apart: at least 2 samples
+    # per shortest road wavelength, or the road input (and r̄'' from it) is aliased
+    # (r̄'' by central differences is then still 20-80 % off for those components;
+    # more sub-steps fix that)
+    shortest = {"iso8608": 1.0 / v["road.max_wavenumber"], "sine": v["road.sine_wavelength"]}.get(
+        v["road.profile"])
+    if shortest is not None:
+        spacing = v["vehicle.speed"] * v["solver.time_step"] / v["solver.substeps"]
+        if spacing > shortest / 2.0:
+            need = math.ceil(2.0 * v["vehicle.speed"] * v["solver.time_step"] / shortest)
+            raise ParameterError("solver.substeps", v["solver.substeps"], f"integer >= {need}",
+                                 f"the road is sampled every {1e3 * spacing:.3g} mm along the path "
+                                 f"(vehicle.speed × solver.time_step / solver.substeps), more than "
+                                 f"half its shortest wavelength {1e3 * shortest:.3g} mm")
     if v["simulation.duration"] == 0.0 and v["vehicle.start_position"] >= v["bridge.length"]:
         raise ParameterError("vehicle.start_position", v["vehicle.start_position"],
                              f"< bridge.length = {v['bridge.length']:g} m when simulation.duration = 0",
