@@ -24,12 +24,14 @@ $(VENV)/.test: $(VENV)/.runtime requirements-test.txt
 setup: $(VENV)/.runtime
 setup-test: $(VENV)/.test
 
-# the full scan: simulator and identifier as separate ROS 2 processes over DDS (on this
-# machine only: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); table of true vs identified f
+# the full scan: simulator, identifier and recorder as separate ROS 2 processes over DDS
+# (on this machine only: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); prints the table of
+# true vs identified frequencies; the bag goes to results/scan_bag (replaced each run)
 scan: setup
 	mkdir -p $(OUT)
+	rm -rf $(OUT)/scan_bag
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
-	  $(VENV)/bin/vbi-scan $(CONFIG) --json $(OUT)/scan.json
+	  $(VENV)/bin/vbi-scan $(CONFIG) --record $(OUT)/scan_bag --json $(OUT)/scan.json
 
 # regenerate the shipped bag (bags/paper_crossing): one crossing of the paper case, recorded
 bag: setup
