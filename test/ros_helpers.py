@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import fcntl
+from contextlib import contextmanager
 import os
 import signal
 import subprocess
@@ -203,3 +204,23 @@ def fast_executor(context):
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor(context=context)
     return EventsExecutor(context=context)
+
+
+@contextmanager
+def ros_test_node(name: str, env: Mapping[str, str], executor_factory=None):
+    """``(node, executor)`` in a private rclpy context on ``env``'s ROS_DOMAIN_ID;
+    torn down on exit.  ``executor_factory(context)`` defaults to a SingleThreadedExecutor."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node(name, context=ctx)
+    executor = (executor_factory or (lambda c: SingleThreadedExecutor(context=c)))(ctx)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()

@@ -311,17 +311,11 @@ def test_recorder_refuses_existing_output(env, tmp_path):
 # ------------------------------------------------------------------ player
 @pytest.fixture(scope="module")
 def ros(env):
-    rclpy = _ros()
-    from rclpy.executors import SingleThreadedExecutor
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("bag_test", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    yield node, ex
-    ex.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+    _ros()
+    from ros_helpers import ros_test_node
+
+    with ros_test_node("bag_test", env) as pair:
+        yield pair
 
 
 def start_player(env, log_dir, bag, **params):

@@ -28,8 +28,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from colcon_ws import REPO, executable, installed_env, share, sourced  # noqa: E402
 from conftest import PAPER_FREQUENCIES  # noqa: E402
-from ros_helpers import (Recorder, _ros_value, apply_env, fast_executor, ros_env, spin_until, stamp_ns,  # noqa: E402
-                         start_process, stop_process, wait_exit)
+from ros_helpers import (Recorder, _ros_value, apply_env, fast_executor, ros_env, ros_test_node,  # noqa: E402
+                         spin_until, stamp_ns, start_process, stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
 G = 9.81
@@ -51,15 +51,8 @@ def env():
 
 @pytest.fixture(scope="module")
 def ros(env):
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("bridge_sim_test", context=ctx)
-    executor = fast_executor(ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+    with ros_test_node("bridge_sim_test", env, fast_executor) as pair:
+        yield pair
 
 
 def param_file(path, params):

@@ -16,7 +16,8 @@ rclpy = pytest.importorskip("rclpy")
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from colcon_ws import COLCON, PACKAGE, executable, installed_env, share, sourced  # noqa: E402
-from ros_helpers import Recorder, apply_env, fast_executor, ros_env, spin_until, stamp_ns, start_process, wait_exit  # noqa: E402
+from ros_helpers import (Recorder, apply_env, fast_executor, ros_env, ros_test_node, spin_until,  # noqa: E402
+                         stamp_ns, start_process, wait_exit)
 
 pytestmark = pytest.mark.ros
 
@@ -30,15 +31,8 @@ def env():
 
 @pytest.fixture(scope="module")
 def ros(env):
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("colcon_test", context=ctx)
-    executor = fast_executor(ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+    with ros_test_node("colcon_test", env, fast_executor) as pair:
+        yield pair
 
 
 def test_colcon_list_finds_an_ament_python_package(colcon_ws, env):

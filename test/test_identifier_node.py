@@ -12,13 +12,12 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import (apply_env, ros_env, spin_until, start_node_module, stop_process,  # noqa: E402
-                         wait_exit)
+from ros_helpers import (apply_env, ros_env, ros_test_node, spin_until, start_node_module,  # noqa: E402
+                         stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
 MODULE = "vbi_ros.identifier_node"
@@ -38,15 +37,8 @@ def env():
 
 @pytest.fixture(scope="module")
 def ros(env):
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("identifier_test", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+    with ros_test_node("identifier_test", env) as pair:
+        yield pair
 
 
 @pytest.fixture

@@ -15,11 +15,10 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rosbags.highlevel import AnyReader  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import apply_env, ros_env, spin_until, start_process, wait_exit  # noqa: E402
+from ros_helpers import apply_env, ros_env, ros_test_node, spin_until, start_process, wait_exit  # noqa: E402
 from vbi_ros.params import load_parameter_file  # noqa: E402
 from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params  # noqa: E402
 
@@ -87,36 +86,29 @@ def test_replay_into_fresh_identifier_gives_live_frequencies(shipped, tmp_path):
     assert len(live) >= 3
     env = ros_env()
     apply_env(env)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("replay_test", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     got = []
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    node.create_subscription(Float64MultiArray, "/identification/crossing_frequencies",
-                             lambda m: got.append(list(m.data)), latched)
-    ident = start_process([sys.executable, "-m", "vbi_ros.identifier_node", "--ros-args",
-                           "--params-file", str(CONFIG)], env, tmp_path)
-    player = None
-    try:
-        player = start_process([sys.executable, "-m", "vbi_ros.player_node", str(BAG), "--ros-args",
-                                "-p", "topics:=[/vehicle/body/imu, /vehicle/odom]", "-p", "rate:=2.0",
-                                "-p", "wait_for_subscribers:=1"], env, tmp_path)
-        assert wait_exit(player, 60) == 0, player.output()[1]
-        assert spin_until(ex, lambda: bool(got), 15.0), "no crossing estimate from the replay"
-    finally:
-        for p in (player, ident):
-            if p is not None and p.alive():
-                p.popen.send_signal(signal.SIGINT)
-                try:
-                    p.popen.wait(10)
-                except subprocess.TimeoutExpired:
-                    p.popen.kill()
-        ex.shutdown()
-        node.destroy_node()
-        ctx.try_shutdown()
+    with ros_test_node("replay_test", env) as (node, ex):
+        node.create_subscription(Float64MultiArray, "/identification/crossing_frequencies",
+                                 lambda m: got.append(list(m.data)), latched)
+        ident = start_process([sys.executable, "-m", "vbi_ros.identifier_node", "--ros-args",
+                               "--params-file", str(CONFIG)], env, tmp_path)
+        player = None
+        try:
+            player = start_process([sys.executable, "-m", "vbi_ros.player_node", str(BAG), "--ros-args",
+                                    "-p", "topics:=[/vehicle/body/imu, /vehicle/odom]", "-p", "rate:=2.0",
+                                    "-p", "wait_for_subscribers:=1"], env, tmp_path)
+            assert wait_exit(player, 60) == 0, player.output()[1]
+            assert spin_until(ex, lambda: bool(got), 15.0), "no crossing estimate from the replay"
+        finally:
+            for p in (player, ident):
+                if p is not None and p.alive():
+                    p.popen.send_signal(signal.SIGINT)
+                    try:
+                        p.popen.wait(10)
+                    except subprocess.TimeoutExpired:
+                        p.popen.kill()
     replayed = got[-1]
     assert len(replayed) == len(live), (live, replayed)
     for f_live, f_replay in zip(live, replayed):
