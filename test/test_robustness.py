@@ -1,0 +1,595 @@
+"""Robustness (issue 6): bad input, faults and abrupt ends, each injected on purpose.
+
+Every node runs as a separate process (own ROS_DOMAIN_ID, LOCALHOST discovery, see
+ros_helpers); the checks are made by independent subscribers in this process, by reading
+the bags back (vbi_ros.bag and rosbags) and from the processes' exit codes and logs.
+
+* simulator vs a *stalled* monitoring subscriber (reliable, depth 10, never spins);
+* a subscriber joining mid-crossing;
+* identifier: the publisher disappears and a new stream comes back; the clock jumps
+  backwards (the same stream replayed, like a bag in a loop); a stream at half the
+  nominal ``sample_rate``;
+* recorder: SIGINT, SIGTERM and SIGKILL at seeded random points while recording a
+  running simulator;
+* player fed bags truncated at seeded random offsets.
+
+All loops are bounded in count and time; the whole module takes about a minute here.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from ros_helpers import (Recorder, apply_env, fast_executor, kill, ros_env, spin_until,  # noqa: E402
+                         stamp_ns, start_node_module, start_process, stop_process, wait_exit,
+                         wait_for_output)
+from test_identifier_node import Collector, diag_values, imu, signal_samples  # noqa: E402
+from vbi_ros import bag as bagmod  # noqa: E402
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+VERIFICATION = REPO / "config" / "paper_verification.yaml"
+SHIPPED_BAG = REPO / "bags" / "paper_crossing" / "paper_crossing_0.mcap"
+DT_NS = 1_000_000
+START_TIMEOUT = 30.0
+DEEP = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+# ---------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def env():
+    e = ros_env()
+    apply_env(e)
+    return e
+
+
+@pytest.fixture(scope="module")
+def ros(env):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("robustness_test", context=ctx)
+    executor = fast_executor(ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+@pytest.fixture
+def procs():
+    """Processes started by a test; whatever is still alive at the end is stopped (by pid)."""
+    started = []
+    yield started
+    for p in started:
+        if p.alive():
+            p.popen.send_signal(signal.SIGINT)
+            try:
+                p.popen.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                kill(p)
+
+
+def start_sim(env, log_dir, procs, **params):
+    """``python -m vbi_ros.bridge_sim_node`` with paper_verification.yaml and ``params``."""
+    args = [sys.executable, "-m", "vbi_ros.bridge_sim_node", "--ros-args", "--params-file", str(VERIFICATION)]
+    for key, value in params.items():
+        args += ["-p", f"{key}:={value!r}" if isinstance(value, float) else f"{key}:={value}"]
+    p = start_process(args, env, log_dir)
+    procs.append(p)
+    return p
+
+
+def stamps(msgs) -> np.ndarray:
+    return np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64)
+
+
+def contiguous(s: np.ndarray) -> bool:
+    """Stamps exactly 1 ms apart (±1 µs) from the first to the last."""
+    return len(s) > 0 and bool(np.all(np.abs(np.diff(s) - DT_NS) <= 1000))
+
+
+def steps(s: np.ndarray):
+    d = np.diff(s)
+    bad = np.flatnonzero(np.abs(d - DT_NS) > 1000)
+    return [(int(i), int(d[i])) for i in bad[:5]]
+
+
+STALLED_SUBSCRIBER = """
+import sys, time
+import rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+rclpy.init()
+node = rclpy.create_node("stalled_monitor")
+qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+node.create_subscription(Imu, "vehicle/body/imu", lambda msg: None, qos)
+print("stalled_monitor: subscribed, never spinning", flush=True)
+time.sleep(float(sys.argv[1]))        # never spins: its reader queue fills and stays full
+"""
+
+
+# ---------------------------------------------------------------------------- simulator
+CROSSING_1S = {"vehicle.start_position": 25.0, "simulation.real_time_factor": 1.0}
+
+
+def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs):
+    """A reliable depth-10 subscriber that never spins (its own process) must not slow the
+    simulator down nor starve a healthy subscriber: exit 0 within the 1 s crossing + 3 s
+    (start-up excluded: from the first sample), all 1001 samples to the healthy one."""
+    node, ex = ros
+    stalled = start_process([sys.executable, "-c", STALLED_SUBSCRIBER, "60"], env, tmp_path)
+    procs.append(stalled)
+    assert wait_for_output(stalled, "never spinning", START_TIMEOUT), stalled.output()[1]
+    healthy = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+    try:
+        sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.wait_for_subscribers": 2})
+        assert spin_until(ex, lambda: len(healthy) > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
+        first = healthy.received[0]
+        spin_until(ex, lambda: not sim.alive(), 1.0 + 3.0)
+        ended = time.monotonic()
+        last = healthy.received[-1]
+        code = wait_exit(sim, 10.0)
+        spin_until(ex, lambda: len(healthy) >= 1001, 1.0)
+    finally:
+        node.destroy_subscription(healthy.sub)
+    out, err = sim.output()
+    assert code == 0, err
+    assert "subscribers after" not in out + err          # it did wait for both of them
+    assert stalled.alive(), "the stalled subscriber should still be sleeping"
+    s = stamps(healthy.msgs)
+    print(f"stalled subscriber: last sample {last - first:.3f} s and simulator exit {ended - first:.2f} s "
+          f"after the first sample; "
+          f"healthy subscriber got {len(s)} samples, wall rate "
+          f"{(len(s) - 1) / (healthy.received[-1] - healthy.received[0]):.1f} Hz")
+    assert last - first == pytest.approx(1.0, abs=0.05), "the stalled reader slowed the publishing down"
+    assert ended - first <= 4.0, f"simulator took {ended - first:.2f} s for a 1 s crossing"
+    assert len(s) == 1001 and s[0] == 0 and contiguous(s), (len(s), steps(s))
+    assert "1001 samples published" in out + err
+
+
+def test_subscriber_joining_mid_crossing(ros, env, tmp_path, procs):
+    """A subscriber created ~0.5 s after the first sample gets every sample from its first
+    one to the end of the crossing (volatile: nothing before it joined)."""
+    node, ex = ros
+    early = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+    late = None
+    try:
+        sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.wait_for_subscribers": 1})
+        assert spin_until(ex, lambda: len(early) > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
+        spin_until(ex, lambda: not sim.alive(), 0.5)
+        joined_at = stamp_ns(early.msgs[-1].header.stamp)
+        late = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+        spin_until(ex, lambda: not sim.alive(), 10.0)
+        assert wait_exit(sim, 10.0) == 0, sim.output()[1]
+        spin_until(ex, lambda: len(early) >= 1001 and len(late) and stamps(late.msgs)[-1] >= 1000 * DT_NS, 2.0)
+    finally:
+        node.destroy_subscription(early.sub)
+        if late is not None:
+            node.destroy_subscription(late.sub)
+    s = stamps(late.msgs)
+    print(f"late joiner: created at sim stamp {joined_at / 1e6:.0f} ms, first sample {s[0] / 1e6:.0f} ms, "
+          f"{len(s)} samples to {s[-1] / 1e6:.0f} ms")
+    assert len(s) > 0, "the late subscriber got nothing"
+    assert s[0] >= joined_at, "a volatile subscriber got samples from before it existed"
+    assert s[0] - joined_at < 400 * DT_NS, "matching took more than 0.4 s"
+    assert s[-1] == 1000 * DT_NS and contiguous(s), (s[0], s[-1], steps(s))
+    assert len(s) == (s[-1] - s[0]) // DT_NS + 1
+    assert len(early) == 1001
+
+
+# ---------------------------------------------------------------------------- identifier
+TONES_A = [(6.1, 1.0), (17.3, 0.1), (42.7, 0.01)]
+TONES_B = [(8.3, 1.0), (23.9, 0.1), (51.1, 0.01)]
+
+
+def reference_estimate(samples, sample_rate=1000.0):
+    """What the identifier's own code makes of the same samples offline (the reference)."""
+    from vbi_ros.identification import IdentifierConfig, SlidingIdentifier
+    ident = SlidingIdentifier(IdentifierConfig(), sample_rate)
+    for t, z in samples:
+        ident.push(t, z)
+    return ident.end_crossing().frequencies
+
+
+def publish(node, ex, pub, samples, speed=2.0, burst=20, rate=1000.0):
+    """Publish ``samples`` [(t, z)] at ``speed`` x their stamp rate ``rate`` (bounded)."""
+    t0 = time.monotonic()
+    for i, (t, z) in enumerate(samples):
+        pub.publish(imu(t, z))
+        if i % burst == burst - 1:
+            ex.spin_once(timeout_sec=0.0)
+            ahead = (i + 1) / (rate * speed) - (time.monotonic() - t0)
+            if ahead > 0:
+                time.sleep(ahead)
+
+
+def wait_connected(node, ex, pub, proc, timeout=START_TIMEOUT):
+    """Until the *identifier's* subscription matched ``pub`` (a subscription count alone can be
+    a process of an earlier test that the graph still lists)."""
+    def matched():
+        names = {i.node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)}
+        return ("identifier" in names and pub.get_subscription_count() > 0) or not proc.alive()
+    assert spin_until(ex, matched, timeout) and proc.alive(), f"identifier did not come up:\n{proc.output()[1]}"
+    spin_until(ex, lambda: False, 0.5)     # let discovery settle on the node's side too
+
+
+def assert_tones(found, tones, rel=2e-3):
+    found = np.asarray(found)
+    assert len(found) == len(tones), found
+    for f, _ in tones:
+        assert np.min(np.abs(found - f)) / f < rel, (f, found)
+
+
+@pytest.fixture
+def entities(ros):
+    """``entities.pub(topic)`` / ``entities.collect(type, topic, qos)``: publishers and
+    collectors of this test, destroyed at its end (a publisher left behind would be taken
+    for the simulator by a later test's recorder)."""
+    node, _ = ros
+
+    class Entities:
+        def __init__(self):
+            self.pubs, self.subs = [], []
+
+        def pub(self, topic="vehicle/body/imu"):
+            p = node.create_publisher(Imu, topic, DEEP)
+            self.pubs.append(p)
+            return p
+
+        def collect(self, msg_type, topic, qos):
+            c = Collector(node, msg_type, topic, qos)
+            self.subs.append(c.sub)
+            return c
+
+    e = Entities()
+    yield e
+    for p in e.pubs:
+        node.destroy_publisher(p)          # False (no-op) if the test destroyed it already
+    for sub in e.subs:
+        node.destroy_subscription(sub)
+
+
+@pytest.fixture
+def identifier(env, tmp_path, procs):
+    def _start(**params):
+        p = start_node_module("vbi_ros.identifier_node", dict(input_reliability="reliable", **params),
+                              env, tmp_path)
+        procs.append(p)
+        return p
+    return _start
+
+
+def test_identifier_publisher_disappears_and_comes_back(ros, identifier, entities):
+    """Publisher destroyed for > input_timeout: the first crossing ends (input timeout);
+    a new publisher with a new stream: a second, correct crossing; diagnostics count 2."""
+    node, ex = ros
+    proc = identifier(input_timeout=0.3)
+    crossing = entities.collect(Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    diags = entities.collect(DiagnosticArray, "/diagnostics", 50)
+    a = signal_samples(2.0, TONES_A, t0=1000.0)
+    b = signal_samples(2.0, TONES_B, t0=5000.0, seed=1)
+    pub = entities.pub()
+    wait_connected(node, ex, pub, proc)
+    publish(node, ex, pub, a)
+    node.destroy_publisher(pub)                                   # the publisher disappears
+    assert spin_until(ex, lambda: len(crossing.msgs) >= 1, 5.0), proc.output()[1]
+    assert proc.alive()
+    spin_until(ex, lambda: False, 0.5)
+    pub = entities.pub()    # and comes back
+    wait_connected(node, ex, pub, proc)
+    publish(node, ex, pub, b)
+    assert spin_until(ex, lambda: len(crossing.msgs) >= 2 and diags.msgs
+                      and diag_values(diags.msgs[-1])["crossings"] == "2", 5.0), proc.output()[1]
+    v = diag_values(diags.msgs[-1])
+    node.destroy_publisher(pub)
+    out, err = stop_process(proc)
+    first, second = (np.array(m.data) for m in crossing.msgs[:2])
+    print(f"publisher gone/back: crossings {v['crossings']}, estimates {first.round(3)} / {second.round(3)}; "
+          f"received {v['samples_received']}, gaps {v['gaps']}, restarts {v['stamp_restarts']}")
+    assert len(crossing.msgs) == 2
+    assert_tones(first, TONES_A)
+    assert_tones(second, TONES_B)
+    np.testing.assert_allclose(first, reference_estimate(a), rtol=1e-9)
+    np.testing.assert_allclose(second, reference_estimate(b), rtol=1e-9)
+    assert out.count("(input timeout)") + err.count("(input timeout)") == 2
+    assert v["gaps"] == "0" and v["stamp_restarts"] == "0" and v["samples_received"] == "4000"
+
+
+def test_identifier_clock_jumping_backwards(ros, identifier, entities):
+    """The same 2 s stream twice in a row (a bag played in a loop): the stamps jump back by
+    2 s > restart_jump: one stamp restart, two crossings, both estimates correct."""
+    node, ex = ros
+    proc = identifier(input_timeout=0.3)
+    crossing = entities.collect(Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    diags = entities.collect(DiagnosticArray, "/diagnostics", 50)
+    a = signal_samples(2.0, TONES_A, t0=1000.0)
+    pub = entities.pub()
+    wait_connected(node, ex, pub, proc)
+    publish(node, ex, pub, a + a)                                 # no pause between the two
+    assert spin_until(ex, lambda: len(crossing.msgs) >= 2 and diags.msgs
+                      and diag_values(diags.msgs[-1])["crossings"] == "2", 5.0), proc.output()[1]
+    v = diag_values(diags.msgs[-1])
+    node.destroy_publisher(pub)
+    out, err = stop_process(proc)
+    print(f"clock jump: restarts {v['stamp_restarts']}, crossings {v['crossings']}, "
+          f"out of order {v['out_of_order']}, estimates {[[round(f, 3) for f in m.data] for m in crossing.msgs]}")
+    assert v["stamp_restarts"] == "1" and v["out_of_order"] == "0" and v["crossings"] == "2"
+    assert "(stamp discontinuity)" in out + err and "(input timeout)" in out + err
+    ref = reference_estimate(a)
+    for m in crossing.msgs[:2]:
+        assert_tones(m.data, TONES_A)
+        np.testing.assert_allclose(np.array(m.data), ref, rtol=1e-9)
+    assert int(v["samples_accepted"]) == int(v["samples_received"]) == 4000
+
+
+def test_identifier_stream_at_half_the_sample_rate(ros, identifier, entities):
+    """500 Hz stamps into a node told sample_rate 1000.  What happens (by design of
+    SlidingIdentifier.push): every 2 ms step is a "gap" of one missing sample, short
+    enough (<= gap_fill_max) to be filled by linear interpolation, so the record is the
+    stream upsampled to 1 kHz; gaps = gap_samples_filled = N - 1, the status is WARN
+    (anomalies), effective_rate_hz reports the real 500 Hz, and the tones (below 150 Hz,
+    far from the interpolation's images at 500 - f Hz) are still identified."""
+    node, ex = ros
+    proc = identifier(input_timeout=0.3, sample_rate=1000.0)
+    crossing = entities.collect(Float64MultiArray, "identification/crossing_frequencies", LATCHED)
+    diags = entities.collect(DiagnosticArray, "/diagnostics", 50)
+    n = 1500                                                       # 3 s at 500 Hz
+    t = 1000.0 + np.arange(n) / 500.0
+    z = 9.81 + sum(a * np.sin(2 * np.pi * f * (t - 1000.0) + 0.4) for f, a in TONES_A)
+    samples = list(zip(t, z))
+    pub = entities.pub()
+    wait_connected(node, ex, pub, proc)
+    publish(node, ex, pub, samples, rate=500.0)
+    assert spin_until(ex, lambda: crossing.msgs and diags.msgs
+                      and diag_values(diags.msgs[-1])["crossings"] == "1", 5.0), proc.output()[1]
+    spin_until(ex, lambda: False, 1.2)                            # a periodic diagnostics too
+    assert proc.alive(), proc.output()[1]
+    last = diags.msgs[-1]
+    v = diag_values(last)
+    stop_process(proc)
+    est = np.array(crossing.msgs[-1].data)
+    print(f"500 Hz stream, sample_rate 1000: received {v['samples_received']}, accepted "
+          f"{v['samples_accepted']}, gaps {v['gaps']}, filled {v['gap_samples_filled']}, "
+          f"effective_rate_hz {v['effective_rate_hz']}, record {v.get('crossing_record_s')} s, "
+          f"level {last.status[0].level!r}, estimate {est.round(3)}")
+    assert v["samples_received"] == v["samples_accepted"] == str(n)
+    assert v["gaps"] == str(n - 1) and v["gap_samples_filled"] == str(n - 1)
+    assert float(v["effective_rate_hz"]) == pytest.approx(500.0, rel=1e-3)
+    assert last.status[0].level == DiagnosticStatus.WARN and f"{n - 1} gaps" in last.status[0].message
+    assert_tones(est, TONES_A, rel=5e-3)
+
+
+def test_identifier_odometry_separates_passes_in_a_row(ros, env, tmp_path, procs, entities):
+    """bridge_sim with simulation.passes 2 (two 1 s crossings in a row, x = 25..30 m each)
+    into the identifier with use_odometry: two crossings.  The odometry jumps from
+    bridge_end straight back to 25 m, never off the bridge; the boundary is seen only because
+    the first sample of pass 2 is judged with the last odometry of pass 1 extrapolated past
+    bridge_end (the odometry of a sample is published after its Imu).  The samples judged
+    that way (until pass 2's first odometry arrives) are dropped: a few ms per crossing."""
+    node, ex = ros
+    crossing = entities.collect(Float64MultiArray, "identification/crossing_frequencies", DEEP)
+    diags = entities.collect(DiagnosticArray, "/diagnostics", 50)
+    ident = start_node_module("vbi_ros.identifier_node", {
+        "input_reliability": "reliable", "use_odometry": True, "bridge_start": 0.0, "bridge_end": 30.0,
+        "input_timeout": 0.5, "f_min": 2.0}, env, tmp_path)
+    procs.append(ident)
+    assert wait_for_output(ident, "identifying on", START_TIMEOUT), ident.output()[1]
+    sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.passes": 2,
+                                                            "simulation.wait_for_subscribers": 1})
+    assert wait_exit(sim, 60.0) == 0, sim.output()[1]
+    spin_until(ex, lambda: diags.msgs and diag_values(diags.msgs[-1])["crossings"] != "0"
+               and diag_values(diags.msgs[-1])["in_crossing"] == "false", 5.0)
+    spin_until(ex, lambda: False, 1.2)
+    out, err = stop_process(ident)
+    v = diag_values(diags.msgs[-1])
+    ended = [ln.split("]: ", 1)[1] for ln in (out + err).splitlines() if "ended (" in ln]
+    print(f"passes 2 with odometry: crossings {v['crossings']}, off_bridge {v['off_bridge']}, "
+          f"received {v['samples_received']}; {ended}")
+    assert "2002 samples published" in "".join(sim.output())
+    assert v["crossings"] == "2" and len(crossing.msgs) == 2, ended
+    assert "left the bridge" in ended[0], ended
+    n = [int(e.split(" samples")[0].rsplit(" ", 1)[1]) for e in ended]
+    assert 950 <= n[0] <= 1001 and 950 <= n[1] <= 1001, ended       # <= 50 ms dropped per crossing
+    assert int(v["samples_received"]) + int(v["off_bridge"]) == 2002
+
+
+# ---------------------------------------------------------------------------- recorder
+class LastStamp:
+    """Cheap subscriber: count and newest stamp of the body IMU (the simulator's progress)."""
+
+    def __init__(self, node):
+        self.count, self.last_ns = 0, -1
+        self.sub = node.create_subscription(Imu, "vehicle/body/imu", self._cb, DEEP)
+
+    def _cb(self, msg):
+        self.count += 1
+        self.last_ns = max(self.last_ns, stamp_ns(msg.header.stamp))
+
+
+def read_imu_stamps(bag_dir: Path) -> dict[str, np.ndarray]:
+    """Imu stamps per topic, via rosbags (an independent rosbag2 reader)."""
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([bag_dir]) as reader:
+        conns = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/Imu"]
+        for c in conns:
+            out[c.topic] = []
+        for c, _t, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, c.msgtype)
+            out[c.topic].append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+    return {k: np.array(v, dtype=np.int64) for k, v in out.items()}
+
+
+def chunk_imu_counts(path: Path) -> list[int]:
+    """Body-IMU messages in each complete chunk of a (possibly truncated) MCAP file."""
+    from mcap.records import Channel, Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    counts, body = [], set()
+    if not path.is_file():
+        return counts
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, emit_chunks=True).records:
+                if isinstance(rec, Channel) and rec.topic == "/vehicle/body/imu":
+                    body.add(rec.id)
+                if isinstance(rec, Chunk):
+                    recs = breakup_chunk(rec)
+                    body |= {r.id for r in recs if isinstance(r, Channel) and r.topic == "/vehicle/body/imu"}
+                    counts.append(sum(isinstance(r, Message) and r.channel_id in body for r in recs))
+        except Exception:  # noqa: BLE001 - the truncation
+            pass
+    return counts
+
+
+FLUSH_PERIOD = 0.5
+READY = ("/vehicle/body/imu", "/vehicle/axle/imu", "/bridge/midspan")
+#: longest wait for a new recorder's first data (Fast-DDS issues #5053, #2811: a reader
+#: restarted after a crash can stay matched without data; seen here for 1.2-4 s)
+DATA_STALL = 15.0
+#: published by the simulator but not yet written by the recorder when it is signalled:
+#: the reader queue and the DDS pipe, 0.15 s at 1 kHz (measured here: 0-40 samples)
+IN_FLIGHT = 150
+
+
+def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
+    """SIGINT, SIGTERM, SIGKILL, 3 trials each, at seeded random points 0.3-2.0 s after the
+    first chunk of the recording of a running simulator is on disk (real time, unlimited passes).  SIGINT/SIGTERM: exit 0,
+    a valid bag (BagReader and rosbags), contiguous Imu stamps from the first, up to the
+    signal (within IN_FLIGHT samples).  SIGKILL: ``vbi-bag recover`` rescues a bag with
+    contiguous stamps, losing at most the unfinished chunk (<= the largest chunk's body-IMU
+    count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples."""
+    node, ex = ros
+    # Fast DDS's shared-memory transport (its default on one host) can leave a reader started
+    # after a SIGKILLed one matched but without any data for > 15 s (seen here after 2-3
+    # kills; Fast-DDS issues #5469, #5053, #2811): the middleware's fault, not the
+    # recorder's, so the simulator and the recorders talk UDP here (the test's own
+    # subscriber keeps both transports)
+    env = dict(env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    rng = np.random.default_rng(6)
+    trials = [(sig, float(rng.uniform(0.3, 2.0)))
+              for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL) for _ in range(3)]
+    rng.shuffle(trials)
+    progress = LastStamp(node)
+    report = []
+    try:
+        sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 1.0, "simulation.passes": 0,
+                                                 "simulation.wait_for_subscribers": 1})
+        assert spin_until(ex, lambda: progress.count > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
+        deadline = time.monotonic() + 80.0
+        for i, (sig, delay) in enumerate(trials):
+            assert time.monotonic() < deadline, f"recorder trials over time after {i}: {report}"
+            out = tmp_path / f"bag{i}"
+            rec = start_node_module("vbi_ros.recorder_node", {"output": str(out), "chunk_size": 131072,
+                                                              "flush_period": FLUSH_PERIOD}, env, tmp_path)
+            procs.append(rec)
+            # ready: subscribed to the IMUs and to a topic only the simulator publishes, and
+            # the first chunk with body-IMU messages is on disk (data really flows: after a
+            # SIGKILLed reader, Fast DDS's shared-memory transport can leave the next reader
+            # matched but without data for seconds, see DATA_STALL)
+            t_start = time.monotonic()
+            assert spin_until(ex, lambda: all(f"subscribed to {t} " in "".join(rec.output()) for t in READY)
+                              or not rec.alive(), START_TIMEOUT), rec.output()[1]
+            mcap = out / f"{out.name}_0.mcap"
+            assert spin_until(ex, lambda: sum(chunk_imu_counts(mcap)) > 0 or not rec.alive(), DATA_STALL,
+                              step=0.1), (f"trial {i}: recorder subscribed but got no data in {DATA_STALL} s",
+                                          report, rec.output()[1][-2000:])
+            ready_s = time.monotonic() - t_start
+            count0 = progress.count
+            spin_until(ex, lambda: False, delay)
+            ex.spin_once(timeout_sec=0.0)
+            at_signal = progress.last_ns
+            sim_ran = progress.count - count0       # the simulator's progress meanwhile
+            name = signal.Signals(sig).name
+            if sig == signal.SIGKILL:
+                rec.popen.send_signal(sig)
+                rec.popen.wait(timeout=10)
+                broken = out / f"{out.name}_0.mcap"
+                assert not (out / "metadata.yaml").exists()
+                with pytest.raises(bagmod.BagError, match=broken.name):
+                    bagmod.BagReader(broken)
+                chunks = chunk_imu_counts(broken)
+                fixed = tmp_path / f"fixed{i}"
+                r = subprocess.run([sys.executable, "-m", "vbi_ros.bag_cli", "recover", str(broken), str(fixed)],
+                                   capture_output=True, text=True, timeout=60)
+                assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+                bag_dir = fixed
+            else:
+                stop_process(rec, sig, timeout=20.0)
+                chunks = []
+                bag_dir = out
+            reader = bagmod.BagReader(bag_dir)
+            data = read_imu_stamps(bag_dir)
+            body = data.get("/vehicle/body/imu", np.zeros(0, np.int64))
+            axle = data.get("/vehicle/axle/imu", np.zeros(0, np.int64))
+            if len(body):
+                assert reader.topics["/vehicle/body/imu"].message_count == len(body)
+            lost = (at_signal - body[-1]) // DT_NS if len(body) else None
+            report.append(f"{name} {delay:.2f} s after data flowed (recorder ready in {ready_s:.1f} s): "
+                          f"{len(body)} body Imu "
+                          f"[{body[0] / 1e9 if len(body) else 0:.3f}..{body[-1] / 1e9 if len(body) else 0:.3f} s], "
+                          f"{lost} behind the simulator ({sim_ran} published meanwhile)"
+                          + (f", {len(chunks)} complete chunks of <= {max(chunks, default=0)} body Imu" if chunks or
+                             sig == signal.SIGKILL else ""))
+            for s in (body, axle):
+                assert contiguous(s), (name, delay, len(s), steps(s), sim_ran, rec.output()[1][-3000:])
+            if sig == signal.SIGKILL:
+                assert len(body) == sum(chunks)
+                bound = min(max(chunks, default=0), int(FLUSH_PERIOD * 1000)) + IN_FLIGHT
+                if not chunks:        # killed before the first chunk closed: all of it lost
+                    bound = int(FLUSH_PERIOD * 1000) + IN_FLIGHT
+                    lost = (at_signal - 0) // DT_NS if not len(body) else lost
+                assert lost is None or lost <= bound, (name, delay, lost, bound, chunks)
+            else:
+                assert len(body) >= 200 and lost <= IN_FLIGHT, (name, delay, len(body), lost)
+                # the topics are subscribed one by one as discovered: they start apart; each ends
+                # within IN_FLIGHT of the signal
+                assert (at_signal - axle[-1]) // DT_NS <= IN_FLIGHT, (name, axle[-1], body[-1])
+        assert sim.alive(), sim.output()[1]
+        stop_process(sim)
+    finally:
+        node.destroy_subscription(progress.sub)
+        print("recorder signals:\n  " + "\n  ".join(report))
+
+
+# ---------------------------------------------------------------------------- player
+def test_player_rejects_randomly_truncated_bags(env, tmp_path, procs):
+    """The shipped bag cut at seeded random offsets (plus one inside the magic): exit 1,
+    exactly one ``player: error:`` line naming the file, no traceback."""
+    data = SHIPPED_BAG.read_bytes()
+    rng = np.random.default_rng(66)
+    # + inside the magic, the footer and the closing magic (the summary section is lost)
+    offsets = sorted({5, len(data) - 30, len(data) - 1, *(int(x) for x in rng.integers(8, len(data), 6))})
+    players = []
+    for off in offsets:
+        cut = tmp_path / f"cut_at_{off}.mcap"
+        cut.write_bytes(data[:off])
+        p = start_process([sys.executable, "-m", "vbi_ros.player_node", str(cut)], env, tmp_path)
+        procs.append(p)
+        players.append((off, cut, p))
+    lines = []
+    for off, cut, p in players:                   # all run at once; each is bounded
+        code = wait_exit(p, 60.0)
+        out, err = p.output()
+        errors = [ln for ln in err.splitlines() if ln.startswith("player: error: ")]
+        lines.append(f"{off:>8} B ({off / len(data):5.1%}): exit {code}: {errors[0] if errors else err[-200:]}")
+        assert code == 1, (off, code, err)
+        assert "Traceback" not in out + err, err
+        assert len(errors) == 1 and cut.name in errors[0], (off, err)
+    print("truncated bags:\n  " + "\n  ".join(lines))
