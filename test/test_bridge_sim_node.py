@@ -274,9 +274,13 @@ def test_invalid_parameter_refused(ros, start, cli, expect):
     assert len(body) == 0 and len(freqs) == 0, "published despite an invalid parameter"
 
 
+# names unique to this test run, so that no other publisher on the domain can feed them
+_RUN = f"{__import__('os').getpid()}"
+
+
 @pytest.mark.parametrize("ros_args,topic", [
-    (["-r", "__ns:=/truck1"], "/truck1/vehicle/body/imu"),
-    (["-r", "vehicle/body/imu:=/imu_remapped"], "/imu_remapped"),
+    (["-r", f"__ns:=/truck{_RUN}"], f"/truck{_RUN}/vehicle/body/imu"),
+    (["-r", f"vehicle/body/imu:=/imu_remapped{_RUN}"], f"/imu_remapped{_RUN}"),
 ], ids=["namespace", "remap"])
 def test_namespace_and_remap(ros, start, ros_args, topic):
     node, ex = ros
