@@ -358,8 +358,11 @@ def test_player_replays_in_order_with_original_spacing(crossing, ros, env, tmp_p
     log = (np.array(ref[2]) - ref[2][0]) / 1e9 / rate
     sent = (np.array(imu.sent) - imu.sent[0]) / 1e9
     recorded_span = log[-1] * rate
-    dev = np.abs(sent - log)      # s; a shared 2-core machine: allow rare scheduling hiccups
-    assert np.median(dev) < 0.002 and np.percentile(dev, 90) < 0.02 and dev.max() < 0.25, \
+    # s; a shared 2-core machine: allow rare scheduling hiccups.  At rate 2 the 0.6 s bag
+    # plays in 0.3 s, so one 40 ms stall of the player (seen in a clean CI run: p90 29 ms,
+    # median 0.8 ms) delays more than 10 % of the messages; the median holds the spacing.
+    dev = np.abs(sent - log)
+    assert np.median(dev) < 0.002 and np.percentile(dev, 90) < 0.05 and dev.max() < 0.25, \
         (np.median(dev), np.percentile(dev, 90), dev.max())
     assert sent[-1] == pytest.approx(log[-1], abs=0.05)
     if clock:          # generated /clock: bag time, monotonic, inside the bag's time range
