@@ -4,7 +4,7 @@
 # ROS 2 parameter file: `ros2 run vbi_ros bridge_sim --ros-args --params-file config/paper.yaml`
 # and `vbi-simulate config/paper.yaml --out result.npz` read the same section.
 # Write doubles with a decimal point (5.0, not 5): ROS 2 refuses an integer for a double.
-bridge_sim:
+/**/bridge_sim:   # this node in any namespace (-r __ns:=/truck1 too)
   ros__parameters:
     bridge:
       length: 30.0                  # span L of the simply supported beam, m
@@ -42,7 +42,7 @@ bridge_sim:
 
 # The identifier works from the body accelerometer stream alone: nothing below describes
 # the bridge except where it starts and ends on the road (operator knowledge).
-identifier:
+/**/identifier:   # this node in any namespace
   ros__parameters:
     input_topic: vehicle/body/imu       # sensor_msgs/Imu topic; linear_acceleration.z (REP 145, with gravity)
     input_reliability: reliable         # reliable input: every sample of the crossing is analysed

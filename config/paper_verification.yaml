@@ -2,7 +2,7 @@
 # in bridge or vehicle, smooth road, Δt = 0.001 s, 40 elements.
 # Units are SI throughout; signs and axes: docs/conventions.md.
 # Write doubles with a decimal point (5.0, not 5): ROS 2 refuses an integer for a double.
-bridge_sim:
+/**/bridge_sim:   # this node in any namespace (-r __ns:=/truck1 too)
   ros__parameters:
     bridge:
       length: 30.0                  # span L, m
@@ -32,7 +32,7 @@ bridge_sim:
 
 # The identifier works from the body accelerometer stream alone: nothing below describes
 # the bridge except where it starts and ends on the road (operator knowledge).
-identifier:
+/**/identifier:   # this node in any namespace
   ros__parameters:
     input_topic: vehicle/body/imu       # sensor_msgs/Imu topic; linear_acceleration.z (REP 145, with gravity)
     input_reliability: reliable         # reliable input: every sample of the crossing is analysed

@@ -57,7 +57,7 @@ def ros(env):
 
 def param_file(path, params):
     """A ``bridge_sim: ros__parameters:`` YAML file of flat dotted ``params``."""
-    lines = ["bridge_sim:", "  ros__parameters:"]
+    lines = ["/**/bridge_sim:", "  ros__parameters:"]     # applies in any namespace
     lines += [f"    {key}: {_ros_value(value)}" for key, value in params.items()]
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -27,10 +27,10 @@ def scan(tmp_path, sim_overrides, ident_overrides=None, timeout=120):
     doc = yaml.safe_load((ROOT / "config/paper.yaml").read_text())
     for key, value in sim_overrides.items():
         section, name = key.split(".", 1) if "." in key else (None, key)
-        target = doc["bridge_sim"]["ros__parameters"]
+        target = doc["/**/bridge_sim"]["ros__parameters"]
         target = target.setdefault(section, {}) if section else target
         target[name] = value
-    doc["identifier"]["ros__parameters"].update(ident_overrides or {})
+    doc["/**/identifier"]["ros__parameters"].update(ident_overrides or {})
     cfg = tmp_path / "scan.yaml"
     cfg.write_text(yaml.safe_dump(doc))
     out = tmp_path / "scan.json"

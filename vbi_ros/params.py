@@ -284,17 +284,18 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def node_section(document: Any, node_name: str, path: str = "<yaml>") -> dict[str, Any]:
-    """The flat ``ros__parameters`` of ``node_name`` (or ``/**``) in a ROS 2 param file.
+    """The flat ``ros__parameters`` of ``node_name`` in a ROS 2 param file.
 
-    Sections for other nodes are ignored, as ``--params-file`` does.  A node section
-    given both by name and by ``/**`` is merged, the named one winning.
+    Keys read, later ones winning: ``/**``, ``/**/<node>`` (the node in any namespace,
+    what the shipped files use), ``<node>`` and ``/<node>`` (root namespace only, for
+    ROS).  Sections for other nodes are ignored, as ``--params-file`` does.
     """
     if not isinstance(document, Mapping):
         raise ParameterError("<file>", path, "a YAML mapping of node names",
                              "parameter file is not a mapping")
     found = False
     merged: dict[str, Any] = {}
-    for key in ("/**", node_name, "/" + node_name):
+    for key in ("/**", "/**/" + node_name, node_name, "/" + node_name):
         section = document.get(key)
         if section is None:
             continue
