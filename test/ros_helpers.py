@@ -224,3 +224,15 @@ def ros_test_node(name: str, env: Mapping[str, str], executor_factory=None):
         executor.shutdown()
         node.destroy_node()
         ctx.try_shutdown()
+
+
+def reap(procs) -> None:
+    """After a test: SIGINT what is still running, kill what does not stop in 10 s."""
+    for p in procs:
+        if p is not None and p.alive():
+            p.popen.send_signal(signal.SIGINT)
+            try:
+                p.popen.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.popen.kill()
+                p.popen.wait(timeout=10)

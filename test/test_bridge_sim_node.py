@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from colcon_ws import REPO, executable, installed_env, share, sourced  # noqa: E402
 from conftest import PAPER_FREQUENCIES  # noqa: E402
-from ros_helpers import (Recorder, _ros_value, apply_env, fast_executor, ros_env, ros_test_node,  # noqa: E402
+from ros_helpers import (Recorder, _ros_value, apply_env, fast_executor, ros_env, reap, ros_test_node,  # noqa: E402
                          spin_until, stamp_ns, start_process, stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
@@ -79,14 +79,7 @@ def start(colcon_ws, env, tmp_path):
         return p
 
     yield _start
-    for p in procs:                      # tests stop their node; clean up after failures
-        if p.alive():
-            p.popen.send_signal(signal.SIGINT)
-            try:
-                p.popen.wait(timeout=10)
-            except Exception:
-                p.popen.kill()
-                p.popen.wait(timeout=10)
+    reap(procs)                          # tests stop their node; clean up after failures
 
 
 def offline(**overrides):

@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import (apply_env, ros_env, ros_test_node, spin_until, start_node_module,  # noqa: E402
+from ros_helpers import (apply_env, ros_env, reap, ros_test_node, spin_until, start_node_module,  # noqa: E402
                          stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
@@ -51,13 +51,7 @@ def start(env, tmp_path):
         return p
 
     yield _start
-    for p in procs:                      # tests stop their node; clean up after failures
-        if p.alive():
-            p.popen.send_signal(signal.SIGINT)
-            try:
-                p.popen.wait(timeout=10)
-            except Exception:
-                p.popen.kill()
+    reap(procs)                          # tests stop their node; clean up after failures
 
 
 class Collector:
