@@ -32,7 +32,10 @@
       harmonics: 1000               # number of superposed harmonics
       sine_amplitude: 0.001         # (profile sine only) amplitude, m
       sine_wavelength: 2.0          # (profile sine only) wavelength, m
-      file: ""                      # (profile file only) CSV of x, r in metres
+      file: ""                      # (profile file only) CSV of x, r in metres; must cover [0, bridge.length],
+                                    #   points at most vehicle.wheel_radius apart (wheel_two_mass)
+      file_interpolation: linear    # (profile file only) linear: polyline, a slope kink (impulse) at every
+                                    #   point | cubic: C2 spline, the file as samples of a smooth road
     solver:
       time_step: 0.001              # sensor period Δt, s (1 kHz accelerometer, as the paper)
       substeps: 4                   # Newmark steps per Δt: removes the -2.9 % period error of mode 5

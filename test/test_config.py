@@ -1,6 +1,7 @@
 """Configuration: the shipped files load, bad values are refused clearly, the CLI writes
 what the issue specifies.  (8. Bad configuration gets clear errors.)"""
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -71,6 +72,62 @@ def test_bad_values_are_refused_with_name_value_and_range(tmp_path, line, name, 
     assert name in msg
     for w in words:
         assert w in msg, msg
+
+
+def profile_csv(tmp_path, x, name="profile.csv"):
+    """A measured-profile CSV (x, r in m): a 1 mm sine of 2 m wavelength sampled at x."""
+    path = tmp_path / name
+    x = np.asarray(x, dtype=float)
+    path.write_text("x,r\n" + "".join(f"{a!r},{1e-3 * math.sin(math.pi * a)!r}\n" for a in x.tolist()))
+    return path
+
+
+# the paper's bridge is 30 m; the paper's wheel radius 0.3 m, speed 5 m/s, Δt 1 ms (5 mm)
+@pytest.mark.parametrize("x,extra,name,words", [
+    # stops short of the right support
+    (np.arange(0.0, 20.0, 0.01), "", "road.file", ["[0, 30] m", "[0, 19.99] m"]),
+    # starts inside the span (e.g. another origin)
+    (np.arange(1.0, 31.0, 0.01), "", "road.file", ["[0, 30] m", "[1, "]),
+    # survey points 0.5 m apart under a 0.3 m wheel
+    (np.arange(0.0, 30.5, 0.5), "", "road.file", ["vehicle.wheel_radius = 0.3 m", "0.5 m apart"]),
+    # one 0.4 m hole in an otherwise fine file
+    ([x for x in np.arange(3001) / 100.0 if not 12.0 < x < 12.4], "", "road.file",
+     ["0.4 m apart at x = 12 m"]),
+    # a 2 mm file driven at 5 mm per step: the file's detail would be aliased
+    (np.arange(0.0, 30.001, 0.002), "", "solver.substeps", ["integer >= 3", "median point spacing"]),
+])
+def test_file_road_rules(tmp_path, x, extra, name, words):
+    csv = profile_csv(tmp_path, x)
+    path = write(tmp_path, f"{{road: {{profile: file, file: '{csv}'}}{extra}}}")
+    with pytest.raises(ParameterError) as err:
+        load_parameter_file(path, BRIDGE_SIM_SCHEMA)
+    assert err.value.name == name, str(err.value)
+    for w in words:
+        assert w in str(err.value), str(err.value)
+
+
+def test_file_road_rules_accept_what_they_should(tmp_path):
+    # 1 cm points: fine for the wheel and for 5 mm path steps
+    fine = profile_csv(tmp_path, np.arange(-1.0, 31.0, 0.01), "fine.csv")
+    p = load_parameter_file(write(tmp_path, f"road: {{profile: file, file: '{fine}'}}"), BRIDGE_SIM_SCHEMA)
+    assert p["road.file"] == str(fine)
+    # coarse points: refused for the wheel (above), accepted for point contact
+    coarse = profile_csv(tmp_path, np.arange(0.0, 30.5, 0.5), "coarse.csv")
+    for model in ("two_mass", "sprung_mass"):
+        cfg = write(tmp_path, f"{{road: {{profile: file, file: '{coarse}'}}, vehicle: {{model: {model}}}}}",
+                    f"{model}.yaml")
+        assert load_parameter_file(cfg, BRIDGE_SIM_SCHEMA)["vehicle.model"] == model
+    # the 2 mm file passes with the 3 sub-steps the error asks for
+    dense = profile_csv(tmp_path, np.arange(0.0, 30.001, 0.002), "dense.csv")
+    cfg = write(tmp_path, f"{{road: {{profile: file, file: '{dense}'}}, solver: {{substeps: 3}}}}", "d.yaml")
+    assert load_parameter_file(cfg, BRIDGE_SIM_SCHEMA)["solver.substeps"] == 3
+    # bad content is reported against road.file with the file's line
+    bad = tmp_path / "bad.csv"
+    bad.write_text("0,0\n1,0\nten,0\n30,0\n40,0\n")
+    with pytest.raises(ParameterError) as err:
+        load_parameter_file(write(tmp_path, f"road: {{profile: file, file: '{bad}'}}", "b.yaml"),
+                            BRIDGE_SIM_SCHEMA)
+    assert err.value.name == "road.file" and "line 3" in str(err.value)
 
 
 def test_cli_bad_config_exits_nonzero_with_clear_message(tmp_path):

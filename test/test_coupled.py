@@ -92,6 +92,32 @@ def test_coupled_matches_modal_solve_ivp(model, zeta, road):
         assert err < 0.01, f"{name}: max error {err:.2%} of peak"
 
 
+@pytest.mark.parametrize("interpolation,substeps", [("linear", 1), ("cubic", 4)])
+def test_point_contact_on_a_measured_file_road_feels_the_profile_curvature(tmp_path, interpolation, substeps):
+    """Closed form: on a (practically) rigid bridge the point-contact axle follows the road,
+    q_u(t) = r(vt), so its acceleration is v² r''(vt) = -A k² v² sin(kvt).  A 1 mm, 2 m
+    sine written to a CSV every 5 mm must give that within 1 %.  Linear interpolation
+    makes the file a polyline (r'' = 0 between points, Dirac masses at them): with the
+    path sampled at the file's spacing (5 m/s × 1 ms = 5 mm) the differenced r'' carries
+    each kink's impulse; the cubic spline is smooth at any path spacing."""
+    from vbi_ros.physics.road import FileRoad
+
+    amplitude, wavelength, speed = 0.001, 2.0, 5.0
+    k = 2 * np.pi / wavelength
+    x = np.arange(-200, 6401) * 0.005
+    csv = tmp_path / "sine.csv"
+    csv.write_text("".join(f"{a!r},{b!r}\n" for a, b in zip(x.tolist(), (amplitude * np.sin(k * x)).tolist())))
+    rigid = Bridge(**{**PAPER_BRIDGE, "elastic_modulus": PAPER_BRIDGE["elastic_modulus"] * 1e6})
+    veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, 0.2, 0.0, speed, 0.0)
+    r = VbiStepper(rigid, veh, FileRoad(csv, kind=interpolation), time_step=1e-3, substeps=substeps).run()
+    assert np.abs(r["bridge_mid_disp"]).max() < 1e-8                 # rigid indeed
+    expected = -amplitude * k * k * speed**2 * np.sin(k * speed * r["t"])
+    err = np.abs(r["axle_acc"] - expected).max() / np.abs(expected).max()
+    assert err < 0.01, f"axle acceleration off by {err:.2%} of v² r'' peak"
+    np.testing.assert_allclose(r["axle_disp"] - r["axle_disp"][0],
+                               amplitude * np.sin(k * speed * r["t"]), atol=1e-3 * amplitude)
+
+
 def test_banded_solver_equals_dense_paper_matrices():
     """The banded Sherman-Morrison step solves exactly the paper's matrix form
     (Eqs. 22.6-22.10 assembled densely), for the wheel model with Δx terms on a rough road."""

@@ -13,6 +13,8 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from .params import Parameter as P
 from .params import ParameterError, ParameterSchema
 from .physics.beam import Bridge, analytical_frequencies
@@ -71,6 +73,10 @@ SIMULATION_PARAMETERS = [
     P("road.sine_wavelength", float, 2.0, "m", "Wavelength of the sine profile", 0.0, None,
       exclusive_minimum=True),
     P("road.file", str, "", "", "CSV file of the profile (columns x, r in metres) for profile 'file'"),
+    P("road.file_interpolation", str, "linear", "", "Between the file's points: linear (a polyline; "
+      "every point is a slope kink, felt as an impulse, right for obstacles and for a path "
+      "sampled at the file's spacing) or cubic (C2 spline: the file as samples of a smooth road)",
+      choices=("linear", "cubic")),
     # ------------------------------------------------------------------ solver
     P("solver.time_step", float, 0.001, "s", "Sensor sampling period Δt (one output sample per Δt)",
       0.0, 1.0, exclusive_minimum=True),
@@ -125,6 +131,7 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
                                  "road.profile is 'file' but no file is given")
         if not Path(path).is_file():
             raise ParameterError("road.file", path, "path of an existing CSV file", "file not found")
+        file_spacing = _check_file_road(v)
     f = analytical_frequencies(v["bridge.length"], v["bridge.elastic_modulus"],
                                v["bridge.second_moment_of_area"], v["bridge.mass_per_length"],
                                REPORTED_MODES)
@@ -137,20 +144,66 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
     # per shortest road wavelength, or the road input (and r̄'' from it) is aliased
     # (r̄'' by central differences is then still 20-80 % off for those components;
     # more sub-steps fix that)
-    shortest = {"iso8608": 1.0 / v["road.max_wavenumber"], "sine": v["road.sine_wavelength"]}.get(
-        v["road.profile"])
+    shortest = {"iso8608": 1.0 / v["road.max_wavenumber"], "sine": v["road.sine_wavelength"],
+                "file": 2.0 * file_spacing if v["road.profile"] == "file" else None}.get(v["road.profile"])
     if shortest is not None:
         spacing = v["vehicle.speed"] * v["solver.time_step"] / v["solver.substeps"]
-        if spacing > shortest / 2.0:
+        if spacing > shortest / 2.0 * (1.0 + 1e-9):
             need = math.ceil(2.0 * v["vehicle.speed"] * v["solver.time_step"] / shortest)
             raise ParameterError("solver.substeps", v["solver.substeps"], f"integer >= {need}",
                                  f"the road is sampled every {1e3 * spacing:.3g} mm along the path "
                                  f"(vehicle.speed × solver.time_step / solver.substeps), more than "
-                                 f"half its shortest wavelength {1e3 * shortest:.3g} mm")
+                                 f"half its shortest wavelength {1e3 * shortest:.3g} mm"
+                                 + (" (twice the file's median point spacing)"
+                                    if v["road.profile"] == "file" else ""))
     if v["simulation.duration"] == 0.0 and v["vehicle.start_position"] >= v["bridge.length"]:
         raise ParameterError("vehicle.start_position", v["vehicle.start_position"],
                              f"< bridge.length = {v['bridge.length']:g} m when simulation.duration = 0",
                              "the wheel starts beyond the bridge")
+
+
+def _check_file_road(v: Mapping[str, Any]) -> float:
+    """Rules for a CSV road (``road.profile: file``); returns the file's typical (median)
+    point spacing on the bridge, m, whose Nyquist wavelength (twice it) is the shortest
+    the file can carry.
+
+    * The file must cover the bridge span [0, L]: outside its x range the road is held
+      flat at the end value, so a file that stops short (or is in other units or another
+      origin) would silently put a flat road under part of the deck.
+    * wheel_two_mass: no two points on the bridge more than ``vehicle.wheel_radius`` apart.
+      The wheel's size matters through the road features it bridges, which are shorter
+      than its footprint (2R); a profile sampled coarser than R cannot carry any of them,
+      and the wheel then rolls around the corners of the interpolating polyline, which
+      are artefacts of the sampling, not features of the road.
+    """
+    from .physics.road import FileRoad
+
+    path = v["road.file"]
+    try:
+        road = FileRoad(path, kind=v["road.file_interpolation"])
+    except ValueError as exc:
+        raise ParameterError("road.file", path, "a CSV of x, r in metres", str(exc)) from None
+    length = v["bridge.length"]
+    x = road.x
+    if x[0] > 0.0 or x[-1] < length:
+        raise ParameterError("road.file", path, f"a profile covering the bridge span [0, {length:g}] m",
+                             f"its x runs over [{x[0]:g}, {x[-1]:g}] m; outside that the road would "
+                             f"be flat (x in metres from the left support)")
+    # segments that overlap the span
+    first = max(0, int(np.searchsorted(x, 0.0, side="right")) - 1)
+    last = min(x.size - 1, int(np.searchsorted(x, length, side="left")))
+    gaps = np.diff(x[first:last + 1])
+    if v["vehicle.model"] == "wheel_two_mass":
+        radius = v["vehicle.wheel_radius"]
+        worst = int(np.argmax(gaps))
+        if gaps[worst] > radius:
+            raise ParameterError("road.file", path, f"profile points at most vehicle.wheel_radius = "
+                                 f"{radius:g} m apart on the bridge",
+                                 f"points {gaps[worst]:.4g} m apart at x = {x[first + worst]:g} m: a "
+                                 f"profile sampled coarser than the wheel radius cannot show what the "
+                                 f"wheel's size filters (resample the profile, or use a point-contact "
+                                 f"vehicle.model)")
+    return float(np.median(gaps))
 
 
 BRIDGE_SIM_SCHEMA = ParameterSchema("bridge_sim", SIMULATION_PARAMETERS + NODE_PARAMETERS,

@@ -483,7 +483,8 @@ def road_from_params(p: Mapping[str, Any]) -> RoadProfile:
     'sine'       road.sine_amplitude (m), road.sine_wavelength (m)
     'iso8608'    road.iso_class ('A'..'H'), road.seed (int), road.min_wavenumber and
                  road.max_wavenumber (cycles/m), road.harmonics (int)
-    'file'       road.file (path of a CSV x, r in m; linear interpolation)
+    'file'       road.file (path of a CSV x, r in m), road.file_interpolation
+                 ('linear' or 'cubic', default 'linear')
     ============ ==================================================================
 
     Raises ValueError for an unknown profile or a missing key (naming it).
@@ -504,6 +505,6 @@ def road_from_params(p: Mapping[str, Any]) -> RoadProfile:
                            need("road.min_wavenumber"), need("road.max_wavenumber"),
                            need("road.harmonics"))
     if kind == "file":
-        return FileRoad(need("road.file"))
+        return FileRoad(need("road.file"), kind=str(p.get("road.file_interpolation", "linear")))
     raise ValueError(f"parameter 'road.profile' = {p.get('road.profile')!r} is invalid; "
                      "allowed: one of ['smooth', 'sine', 'iso8608', 'file']")

@@ -30,7 +30,10 @@ exact solution of the coupled step, so the cost per step is O(elements).
 Road input: the wheel lift r̄ and offset Δx come from :mod:`vbi_ros.physics.envelope`
 at every internal step's wheel-centre position; r̄' and r̄'' are central differences at
 spacing v·Δt_int (which also turns a slope kink of the envelope into the right impulse).
-For point contact (R = 0) the exact r', r'' of the profile are used.
+For point contact (R = 0) the exact r', r'' of the profile are used, unless the profile
+has slope kinks on the path (a linear-interpolated file road: ``road.breakpoints``); then
+r' and r'' are the same central differences of r, so each kink's Dirac mass in r'' enters
+as the right impulse instead of being dropped.
 
 Conventions: docs/conventions.md.  Accelerations reported are kinematic (no gravity).
 """
@@ -173,8 +176,17 @@ class VbiStepper:
             lift, offset = path.wheel_lift, path.contact_offset
         else:
             lift = self.road.height(xc)
-            d1 = self.road.slope(xc)
-            d2 = self.road.curvature(xc)
+            if self.road.breakpoints(float(xc[0]), float(xc[-1])).size:
+                # slope kinks (a linear-interpolated file): r'' is a sum of Dirac masses
+                # there, which road.curvature() cannot return; differencing r along the
+                # path spreads each over one step with the right impulse (the point
+                # follows the polyline in velocity as well as in position)
+                from .envelope import lift_derivatives
+
+                d1, d2 = lift_derivatives(lift, v * self.dt)
+            else:
+                d1 = self.road.slope(xc)
+                d2 = self.road.curvature(xc)
             offset = np.zeros_like(xc)
         if not self.vehicle.contact_moment:
             moment_offset = np.zeros_like(offset)
