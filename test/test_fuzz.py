@@ -4,11 +4,17 @@
   names and from junk, either returns a fully validated parameter set or raises
   ParameterError (whose message names a parameter); nothing else escapes.
 * The identifier's input handling, fed arbitrary sample streams (NaN/Inf, duplicated,
-  reordered, jumping stamps), never raises and accounts for every sample.
+  reordered, jumping stamps), never raises and accounts for every sample: in the
+  library (SlidingIdentifier) and in the node's own Imu/Odometry handlers (arbitrary
+  stamps, frames, values; timeouts and diagnostics interleaved).
+
+VBI_FUZZ_SCALE=100 multiplies every example budget (the long run quoted in the README).
 """
 import math
+import os
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -39,7 +45,13 @@ def nest(flat):
     return tree
 
 
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def scaled(examples: int) -> int:
+    """``examples`` × VBI_FUZZ_SCALE (default 1: the CI budget; the long run in the README
+    used 100)."""
+    return max(1, round(examples * float(os.environ.get("VBI_FUZZ_SCALE", "1"))))
+
+
+FUZZ = settings(max_examples=scaled(150), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 @FUZZ
@@ -73,7 +85,7 @@ samples = st.lists(st.tuples(st.sampled_from(["next", "dup", "back", "jump_back"
                    min_size=1, max_size=400)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=scaled(60), deadline=None)
 @given(samples)
 def test_identifier_input_never_raises_and_counts_everything(stream):
     cfg = IdentifierConfig(window_length=0.2, hop=0.05, max_record_length=1.0)
@@ -96,3 +108,73 @@ def test_identifier_input_never_raises_and_counts_everything(stream):
     assert ident.record_length <= int(1.0 * 1000) + 1
     est = ident.end_crossing()
     assert est is None or all(np.isfinite(est.frequencies))
+
+
+# ---------------------------------------------------------------- the identifier node
+# Imu and Odometry messages with arbitrary stamps, frames and values, handed to the
+# node's own message handlers (what its subscriptions call), with its timers' work
+# (input timeout, /diagnostics) interleaved.  The node is built in this process on a
+# private context; it is never spun, so nothing depends on DDS timing.
+FRAME = "vehicle_body"
+int32 = st.integers(-2**31, 2**31 - 1)
+uint32 = st.integers(0, 2**32 - 1)
+any_float = st.floats(allow_nan=True, allow_infinity=True)
+events = st.lists(st.one_of(
+    st.tuples(st.just("imu"), st.sampled_from([FRAME, FRAME, FRAME, "", "vehicle_axle", "Vehicle_Body "]),
+              st.one_of(st.integers(0, 40), int32), uint32, st.one_of(st.floats(-30, 30), any_float)),
+    st.tuples(st.just("odom"), st.one_of(st.integers(0, 40), int32), uint32,
+              st.one_of(st.floats(-5, 40), any_float), st.one_of(st.floats(-10, 10), any_float)),
+    st.tuples(st.just("tick"))), max_size=300)
+
+
+@pytest.fixture(scope="module", params=[True, False], ids=["odometry", "timeout"])
+def identifier_node(request):
+    rclpy = pytest.importorskip("rclpy")
+    from rclpy.parameter import Parameter
+    from ros_helpers import ros_env
+    from vbi_ros.identifier_node import Identifier
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env()["ROS_DOMAIN_ID"]))
+    node = Identifier(context=ctx, parameter_overrides=[
+        Parameter("use_odometry", value=request.param), Parameter("expected_frame_id", value=FRAME),
+        Parameter("window_length", value=0.2), Parameter("hop", value=0.05),
+        Parameter("input_timeout", value=0.01)])
+    yield node
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+@settings(max_examples=scaled(40), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(events)
+def test_identifier_node_handles_any_message_stream(identifier_node, stream):
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    node = identifier_node
+
+    def counted():
+        return node._ident.stats.received + node._off_bridge + node._wrong_frame
+
+    before, imus = counted(), 0
+    for event in stream:
+        if event[0] == "imu":
+            _, frame, sec, nanosec, z = event
+            msg = Imu()
+            msg.header.frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec = frame, sec, nanosec
+            msg.linear_acceleration.z = z
+            node._handle_imu(msg)
+            imus += 1
+        elif event[0] == "odom":
+            _, sec, nanosec, x, vx = event
+            msg = Odometry()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.pose.pose.position.x, msg.twist.twist.linear.x = x, vx
+            node._on_odom(msg)
+        else:
+            node._check_timeout()
+            node._publish_diagnostics()
+    assert counted() - before == imus
+    node._publish_diagnostics()
+    assert all(math.isfinite(f) for f in node._last_estimate)

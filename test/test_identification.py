@@ -220,6 +220,8 @@ def test_bad_config_is_refused(kwargs, name):
 
 
 def test_schema_matches_config_and_node_schema():
+    from dataclasses import fields
+    assert [f.name for f in fields(IdentifierConfig)] == [p.name for p in IDENTIFIER_SCHEMA]
     cfg = IdentifierConfig()
     for p in IDENTIFIER_SCHEMA:
         assert getattr(cfg, p.name) == p.default, p.name

@@ -260,40 +260,43 @@ def config_from_parameters(values: Mapping[str, Any]) -> tuple["IdentifierConfig
     return config, float(values["sample_rate"])
 
 
+#: schema defaults, the single source of IdentifierConfig's field defaults
+_DEFAULT = {p.name: p.default for p in IDENTIFIER_SCHEMA}
 
 
 @dataclass(frozen=True)
 class IdentifierConfig:
-    """Identifier settings.  Defaults (tuned on the paper's case) = IDENTIFIER_SCHEMA defaults.
+    """Identifier settings.  Defaults (tuned on the paper's case) are IDENTIFIER_SCHEMA's,
+    which documents each field (unit, range).
 
     Build with ``IdentifierConfig(**kw)`` (validated) or :meth:`from_mapping`.
     """
 
-    window_length: float = 3.0
-    hop: float = 0.5
-    window: str = "hann"
-    zero_padding: int = 8
-    max_fft_length: int = 262144
-    detrend: str = "linear"
-    f_min: float = 2.0
-    f_max: float = 150.0
-    baseline_width: float = 5.0
-    threshold_db: float = 10.0
-    prominence_db: float = 6.0
-    leakage_margin_db: float = 15.0
-    local_range_db: float = 25.0
-    local_range_octaves: float = 1.0
-    dynamic_range_db: float = 140.0
-    min_peak_distance: float = 0.25
-    merge_relative: float = 0.025
-    merge_level_db: float = 10.0
-    max_peaks: int = 12
-    refinement: str = "parabolic"
-    exclusion_bands: tuple = ()
-    max_record_length: float = 120.0
-    gap_fill_max: float = 0.05
-    restart_jump: float = 1.0
-    track_crossing: bool = True
+    window_length: float = _DEFAULT["window_length"]
+    hop: float = _DEFAULT["hop"]
+    window: str = _DEFAULT["window"]
+    zero_padding: int = _DEFAULT["zero_padding"]
+    max_fft_length: int = _DEFAULT["max_fft_length"]
+    detrend: str = _DEFAULT["detrend"]
+    f_min: float = _DEFAULT["f_min"]
+    f_max: float = _DEFAULT["f_max"]
+    baseline_width: float = _DEFAULT["baseline_width"]
+    threshold_db: float = _DEFAULT["threshold_db"]
+    prominence_db: float = _DEFAULT["prominence_db"]
+    leakage_margin_db: float = _DEFAULT["leakage_margin_db"]
+    local_range_db: float = _DEFAULT["local_range_db"]
+    local_range_octaves: float = _DEFAULT["local_range_octaves"]
+    dynamic_range_db: float = _DEFAULT["dynamic_range_db"]
+    min_peak_distance: float = _DEFAULT["min_peak_distance"]
+    merge_relative: float = _DEFAULT["merge_relative"]
+    merge_level_db: float = _DEFAULT["merge_level_db"]
+    max_peaks: int = _DEFAULT["max_peaks"]
+    refinement: str = _DEFAULT["refinement"]
+    exclusion_bands: tuple = _DEFAULT["exclusion_bands"]
+    max_record_length: float = _DEFAULT["max_record_length"]
+    gap_fill_max: float = _DEFAULT["gap_fill_max"]
+    restart_jump: float = _DEFAULT["restart_jump"]
+    track_crossing: bool = _DEFAULT["track_crossing"]
 
     def __post_init__(self) -> None:
         values = {f.name: getattr(self, f.name) for f in fields(self)}

@@ -71,8 +71,10 @@ def _stamp(header) -> float:
 class Identifier(Node):
     """Bridge-frequency identifier node (see the module docstring)."""
 
-    def __init__(self):
-        super().__init__("identifier")
+    def __init__(self, **kwargs):
+        """``kwargs`` go to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``,
+        ``namespace`` ...), e.g. to run the node inside a test process."""
+        super().__init__("identifier", **kwargs)
         self._values = declare_schema(self, IDENTIFIER_NODE_SCHEMA)
         config, rate = config_from_parameters(self._values)
         self._ident = SlidingIdentifier(config, rate)

@@ -4,9 +4,14 @@ rclpy 7.1.6 (Jazzy): ``rclpy.init()`` returns None (no ``with rclpy.init():``), 
 ``main`` is ``rclpy.init`` → :func:`create_node_or_none` → ``with shutdown_cleanly(node):``
 spin.  A refused parameter ends the process with exit status 2 and one FATAL line naming
 it; Ctrl-C and SIGTERM end it with status 0 and no traceback.
+
+Nodes that must still work after the signal (the recorder takes what is queued and
+closes its bag, the player stops between messages) use :func:`init_with_stop_flag`
+instead of rclpy's own signal handlers.
 """
 from __future__ import annotations
 
+import signal
 from contextlib import contextmanager
 from typing import Callable, Iterator, TypeVar
 
@@ -18,7 +23,24 @@ from .params import ParameterError
 
 N = TypeVar("N", bound=Node)
 
-__all__ = ["create_node_or_none", "shutdown_cleanly"]
+__all__ = ["create_node_or_none", "init_with_stop_flag", "shutdown_cleanly"]
+
+
+def init_with_stop_flag(args=None) -> dict:
+    """``rclpy.init`` without rclpy's signal handlers; returns ``stop``, a dict whose
+    ``"signal"`` becomes SIGINT or SIGTERM when one arrives.  The context stays valid
+    after the signal, so the caller can finish (poll ``stop["signal"]``, then shut down)."""
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stop["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
 
 
 def create_node_or_none(factory: Callable[[], N], name: str) -> N | None:

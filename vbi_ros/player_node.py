@@ -20,7 +20,6 @@ traceback.  A topic whose type is not installed is skipped with a warning.
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 
@@ -65,19 +64,13 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
+
+    from vbi_ros.node_main import init_with_stop_flag
 
     argv = list(sys.argv if args is None else args)
     extra = [a for a in remove_ros_args(argv)[1:]]
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = init_with_stop_flag(argv)
     node = None
     try:
         node = Node("player")

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import struct
 import sys
 import time
@@ -257,18 +256,11 @@ def make_recorder_node():
 def main(args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    # rclpy 7.1.6 (Jazzy): init() returns None.  Own SIGINT/SIGTERM handlers: the context
-    # must stay valid after the signal so the queued messages can still be taken.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
+    from vbi_ros.node_main import init_with_stop_flag
 
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    # the context must stay valid after the signal so the queued messages can still be taken
+    stop = init_with_stop_flag(args)
     logger = rclpy.logging.get_logger("recorder")
     try:
         node = make_recorder_node()()
