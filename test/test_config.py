@@ -62,6 +62,7 @@ def test_paper_configs_are_the_papers_cases():
     ("{road: {profile: iso8608, max_wavenumber: 100.0}, vehicle: {speed: 20.0}}", "solver.substeps",
      ["integer >= 4", "shortest wavelength 10 mm"]),
     ("{road: {profile: sine, sine_wavelength: 0.005}}", "solver.substeps", ["integer >= 2"]),
+    ("bridge: {mass_per_length: 1.0e-320}", "bridge.elastic_modulus", ["1e-320 kg/m", "finite, positive"]),
 ])
 def test_bad_values_are_refused_with_name_value_and_range(tmp_path, line, name, words):
     path = write(tmp_path, line)

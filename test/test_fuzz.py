@@ -54,6 +54,7 @@ def scaled(examples: int) -> int:
 FUZZ = settings(max_examples=scaled(150), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")    # no overflow or 0-division either
 @FUZZ
 @given(st.dictionaries(keys, scalars, max_size=6))
 def test_config_loader_accepts_or_refuses_clearly(tmp_path, flat):
@@ -69,6 +70,7 @@ def test_config_loader_accepts_or_refuses_clearly(tmp_path, flat):
         assert p.check(values[p.name]) == values[p.name]
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @FUZZ
 @given(st.text(max_size=200))
 def test_config_loader_survives_arbitrary_text(tmp_path, text):
