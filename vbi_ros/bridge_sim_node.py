@@ -56,7 +56,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from vbi_ros.node_main import create_node_or_none, shutdown_cleanly
+from vbi_ros.node_main import create_node_or_none, init_with_stop_flag, running, shutdown_cleanly
 from vbi_ros.ros_parameters import declare_schema, schema_guard
 from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
 
@@ -83,6 +83,7 @@ class BridgeSim(Node):
 
     def __init__(self) -> None:
         super().__init__("bridge_sim")
+        self.stop = {"signal": None}   # main() replaces it with the SIGINT/SIGTERM flag
         self.params = p = declare_schema(self, BRIDGE_SIM_SCHEMA)
         schema_guard(self, BRIDGE_SIM_SCHEMA)
         self.stepper = stepper_from_params(p)
@@ -199,11 +200,11 @@ class BridgeSim(Node):
         sim0 = 0.0
         rtf_seen = None
         last_spin = last_pub = wall0
-        while rclpy.ok() and (self.passes == 0 or pass_index < self.passes):
+        while running(self.stop) and (self.passes == 0 or pass_index < self.passes):
             if pass_index:
                 self.stepper.reset()
             index = 0
-            while rclpy.ok():
+            while running(self.stop):
                 s = self.stepper.advance()
                 if s is None:
                     break
@@ -231,7 +232,8 @@ class BridgeSim(Node):
             sim_offset += (self.stepper.n_samples) * self.dt
             pass_index += 1
             self.get_logger().info(f"pass {pass_index} done: {self.samples_published} samples published")
-        self._wait_acked(1.0)
+        if running(self.stop):
+            self._wait_acked(1.0)
 
     def _wait_acked(self, timeout: float, publishers=None) -> None:
         for pub in publishers or (self.body_pub, self.axle_pub, self.mid_pub, self.odom_pub):
@@ -239,16 +241,17 @@ class BridgeSim(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    stop = init_with_stop_flag(args)
     node = create_node_or_none(BridgeSim, "bridge_sim")
     if node is None:
         return 2
+    node.stop = stop
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     with shutdown_cleanly(node, executor):
         node.run(executor)
-        if not node.params["simulation.exit_when_done"]:
-            executor.spin()
+        while not node.params["simulation.exit_when_done"] and running(stop):
+            executor.spin_once(timeout_sec=0.1)
     return 0
 
 

@@ -40,6 +40,7 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -49,7 +50,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from vbi_ros.identification import IDENTIFIER_NODE_SCHEMA, SlidingIdentifier, config_from_parameters
-from vbi_ros.node_main import create_node_or_none, shutdown_cleanly
+from vbi_ros.node_main import create_node_or_none, init_with_stop_flag, running, shutdown_cleanly
 from vbi_ros.ros_parameters import declare_schema, ros_value, schema_guard
 
 #: most queued Imu messages taken in one callback (keeps timers and services responsive)
@@ -253,12 +254,15 @@ class Identifier(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    stop = init_with_stop_flag(args)
     node = create_node_or_none(Identifier, "identifier")
     if node is None:
         return 2
-    with shutdown_cleanly(node):
-        rclpy.spin(node)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    with shutdown_cleanly(node, executor):
+        while running(stop):
+            executor.spin_once(timeout_sec=0.1)
     return 0
 
 

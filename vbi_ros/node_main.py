@@ -1,16 +1,22 @@
 """The start-up and shutdown pattern shared by the vbi_ros nodes' ``main()``.
 
 rclpy 7.1.6 (Jazzy): ``rclpy.init()`` returns None (no ``with rclpy.init():``), so a
-``main`` is ``rclpy.init`` → :func:`create_node_or_none` → ``with shutdown_cleanly(node):``
-spin.  A refused parameter ends the process with exit status 2 and one FATAL line naming
-it; Ctrl-C and SIGTERM end it with status 0 and no traceback.
+``main`` is :func:`init_with_stop_flag` → :func:`create_node_or_none` →
+``with shutdown_cleanly(node, executor):`` spin while :func:`running`.  A refused
+parameter ends the process with exit status 2 and one FATAL line naming it; Ctrl-C and
+SIGTERM end it with status 0 and no traceback.
 
-Nodes that must still work after the signal (the recorder takes what is queued and
-closes its bag, the player stops between messages) use :func:`init_with_stop_flag`
-instead of rclpy's own signal handlers.
+Why not rclpy's own signal handlers: they shut the context down from inside the signal
+handler, wherever the main thread is (in a publish, in a wait set).  Under load that
+occasionally ended a node with SIGSEGV instead of exit 0 (seen once in the bridge_sim
+run-time-parameter test; a known class of rclpy shutdown races, e.g.
+ros2/ros2_controllers#1933).  Here the handler only sets a flag; the main thread leaves
+its loop, then destroys the node and shuts the context down itself.  The recorder also
+uses the still-valid context to take what is queued before closing its bag.
 """
 from __future__ import annotations
 
+import faulthandler
 import signal
 from contextlib import contextmanager
 from typing import Callable, Iterator, TypeVar
@@ -23,14 +29,17 @@ from .params import ParameterError
 
 N = TypeVar("N", bound=Node)
 
-__all__ = ["create_node_or_none", "init_with_stop_flag", "shutdown_cleanly"]
+__all__ = ["create_node_or_none", "init_with_stop_flag", "running", "shutdown_cleanly"]
 
 
 def init_with_stop_flag(args=None) -> dict:
     """``rclpy.init`` without rclpy's signal handlers; returns ``stop``, a dict whose
     ``"signal"`` becomes SIGINT or SIGTERM when one arrives.  The context stays valid
-    after the signal, so the caller can finish (poll ``stop["signal"]``, then shut down)."""
+    after the signal, so the caller can finish (poll :func:`running`, then shut down).
+    A crash in native code prints the Python stack (``faulthandler``) before dying."""
     from rclpy.signals import SignalHandlerOptions
+
+    faulthandler.enable()
 
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = {"signal": None}
@@ -41,6 +50,11 @@ def init_with_stop_flag(args=None) -> dict:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     return stop
+
+
+def running(stop: dict) -> bool:
+    """No SIGINT/SIGTERM yet and the context is still valid."""
+    return stop["signal"] is None and rclpy.ok()
 
 
 def create_node_or_none(factory: Callable[[], N], name: str) -> N | None:
