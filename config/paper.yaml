@@ -42,6 +42,9 @@
     simulation:
       duration: 0.0                 # s per pass; 0 = until the wheel centre leaves the bridge
     gravity: 9.81                   # m/s^2
+    imu:
+      sampling: point               # accelerometer output: point = q̈ at the sample instant (the paper) |
+                                    #   average = mean q̈ over the sensor period (integrating sensor, less aliasing)
 
 # The identifier works from the body accelerometer stream alone: nothing below describes
 # the bridge except where it starts and ends on the road (operator knowledge).

@@ -118,6 +118,36 @@ def test_point_contact_on_a_measured_file_road_feels_the_profile_curvature(tmp_p
                                amplitude * np.sin(k * speed * r["t"]), atol=1e-3 * amplitude)
 
 
+@pytest.mark.parametrize("road_hz", [40.0, 950.0])
+def test_averaging_accelerometer_matches_the_closed_form_mean(road_hz):
+    """Closed form on a (practically) rigid bridge: the point-contact axle follows a sine
+    road of temporal frequency f = v/λ, q̈_u = -a sin(2πft) with a = A k² v².  A point
+    sample reads exactly that (above Nyquist, f = 950 Hz at 1 kHz, it aliases to 50 Hz at
+    full amplitude); the period mean (``sensor_sampling="average"``) reads
+    -a sinc(fΔt) sin(2πf(t - Δt/2)): 0.997 a at 40 Hz, 0.052 a at 950 Hz (-25.6 dB)."""
+    from vbi_ros.physics.road import SineRoad
+
+    speed, dt = 5.0, 1e-3
+    wavelength = speed / road_hz
+    k = 2 * np.pi / wavelength
+    amplitude = 1e-6
+    a = amplitude * k * k * speed**2
+    rigid = Bridge(**{**PAPER_BRIDGE, "elastic_modulus": PAPER_BRIDGE["elastic_modulus"] * 1e6})
+    veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, 0.2, 0.0, speed, 0.0)
+    road = SineRoad(amplitude, wavelength)
+    kw = dict(time_step=dt, substeps=4, duration=0.5)
+    point = VbiStepper(rigid, veh, road, sensor_sampling="point", **kw).run()
+    mean = VbiStepper(rigid, veh, road, sensor_sampling="average", **kw).run()
+    t = point["t"]
+    w = 2 * np.pi * road_hz
+    np.testing.assert_allclose(point["axle_acc"], -a * np.sin(w * t), atol=1e-3 * a)
+    expected = -a * np.sinc(road_hz * dt) * np.sin(w * (t - dt / 2))
+    np.testing.assert_allclose(mean["axle_acc"][1:], expected[1:], atol=1e-3 * a)
+    assert mean["axle_acc"][0] == point["axle_acc"][0]          # t = 0: a point value
+    # the body (a 1.7 Hz suspension) is the same either way to its own period mean
+    np.testing.assert_allclose(mean["body_vel"], point["body_vel"], atol=1e-12)
+
+
 def test_banded_solver_equals_dense_paper_matrices():
     """The banded Sherman-Morrison step solves exactly the paper's matrix form
     (Eqs. 22.6-22.10 assembled densely), for the wheel model with Δx terms on a rough road."""

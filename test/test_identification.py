@@ -269,3 +269,31 @@ def test_paper_case_accuracy(tmp_path, road, modes, max_extra):
     if max_extra is not None:
         extra = [f for f in freqs if np.min(np.abs(f - fb) / fb) > 0.01]
         assert len(extra) <= max_extra, freqs
+
+
+@pytest.mark.slow
+def test_averaging_axle_accelerometer_is_free_of_the_alias_comb():
+    """The axle rides the deck, so at 4 sub-steps its acceleration carries stiff local
+    content above the 500 Hz Nyquist frequency.  Point samples fold it into the band as a
+    comb of spurious peaks; period means (imu.sampling: average, gain sinc(fΔt), zero at
+    1 kHz) do not.  Paper case, smooth road: the axle must then give the five FE
+    frequencies within 1 % and nothing else but mode 6."""
+    from vbi_ros.params import load_parameter_file
+    from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
+
+    config = Path(__file__).resolve().parents[1] / "config" / "paper.yaml"
+    found = {}
+    for sampling in ("point", "average"):
+        p = load_parameter_file(config, BRIDGE_SIM_SCHEMA, ["road.profile=smooth", f"imu.sampling={sampling}"])
+        assert p["solver.substeps"] == 4
+        stepper = stepper_from_params(p)
+        r = stepper.run()
+        on = (r["x_contact"] >= 0.0) & (r["x_contact"] <= p["bridge.length"])
+        ident = SlidingIdentifier(IdentifierConfig(), 1.0 / p["solver.time_step"])
+        ident.push_block(r["t"][on], r["axle_acc"][on] + 9.81)
+        found[sampling] = ident.end_crossing().frequencies
+    fb = stepper.bridge.frequencies(6)
+    extra = {s: [f for f in fr if np.min(np.abs(f - fb) / fb) > 0.01] for s, fr in found.items()}
+    assert len(extra["point"]) >= 3, found["point"]              # the comb this test is about
+    assert np.all(rel_err(found["average"][:5], fb[:5]) < 0.01), found["average"]
+    assert not extra["average"], found["average"]

@@ -20,7 +20,8 @@ docs/conventions.md.
 
 Publishes (all reliable, volatile unless noted; depth 1000 for the sensor streams)
     ``vehicle/body/imu``, ``vehicle/axle/imu`` (sensor_msgs/Imu) every ``solver.time_step``:
-        REP 145 / REP 103: ``linear_acceleration.z`` = q̈ + g (+9.81 m/s² at rest) + noise,
+        REP 145 / REP 103: ``linear_acceleration.z`` = q̈ (at the instant, or its mean over
+        the period: ``imu.sampling``) + g (+9.81 m/s² at rest) + noise,
         x and y zero (constant speed, no pitch model) plus the noise, orientation and angular velocity not
         provided (``orientation_covariance[0] = angular_velocity_covariance[0] = -1``),
         ``linear_acceleration_covariance`` = σ² on the diagonal with

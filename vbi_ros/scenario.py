@@ -86,6 +86,10 @@ SIMULATION_PARAMETERS = [
     P("simulation.duration", float, 0.0, "s", "Duration of one pass; 0 = until the wheel centre leaves "
       "the bridge", 0.0, 1.0e6),
     P("gravity", float, 9.81, "m/s^2", "Gravitational acceleration g", 0.0, 100.0),
+    P("imu.sampling", str, "point", "", "What the accelerometers report at each sample: point (the "
+      "instantaneous acceleration, as the paper) or average (the mean over the sensor period, "
+      "an integrating sensor: sub-step content near multiples of 1/time_step no longer aliases)",
+      choices=("point", "average")),
 ]
 
 
@@ -248,4 +252,5 @@ def stepper_from_params(p: Mapping[str, Any], **kwargs):
 
     return VbiStepper(bridge_from_params(p), vehicle_from_params(p), road_from_params(p),
                       time_step=p["solver.time_step"], substeps=p["solver.substeps"],
-                      gravity=p["gravity"], duration=p["simulation.duration"], **kwargs)
+                      gravity=p["gravity"], duration=p["simulation.duration"],
+                      sensor_sampling=p["imu.sampling"], **kwargs)

@@ -7,7 +7,9 @@ Reads the ``bridge_sim: ros__parameters:`` section of CONFIG.yaml (the same file
 ignored), runs one pass and writes RESULT.npz with one row per sensor sample from
 t = 0 (SI units, upward positive, accelerations kinematic; docs/conventions.md):
 ``t, x_center, x_contact, wheel_lift, body_disp, body_acc, axle_disp, axle_acc,
-contact_force, bridge_mid_disp, bridge_mid_acc`` and ``bridge_frequencies`` (Hz, the FE
+body_vel, axle_vel, contact_force, bridge_mid_disp, bridge_mid_acc`` (``body_acc``,
+``axle_acc``: what the accelerometers report, see ``imu.sampling``) and
+``bridge_frequencies`` (Hz, the FE
 model's first modes), plus ``parameters`` (the resolved parameters as JSON).
 
 Exit status: 0 on success, 2 for a bad configuration (the message names the parameter,
@@ -27,7 +29,7 @@ from .params import ParameterError, load_parameter_file
 from .scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
 
 OUTPUT_FIELDS = ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
-                 "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc")
+                 "axle_acc", "body_vel", "axle_vel", "contact_force", "bridge_mid_disp", "bridge_mid_acc")
 
 
 def simulate(params: dict) -> dict[str, np.ndarray]:

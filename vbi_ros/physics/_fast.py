@@ -376,8 +376,9 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
     """``n_samples`` sensor periods of ``substeps`` steps each, recording after each one.
 
     Same arithmetic as ``VbiStepper.advance`` + ``_sample``; ``out`` is float64
-    (n_samples, 8) with columns body_disp, body_acc, axle_disp, axle_acc,
-    contact_force, bridge_mid_disp, bridge_mid_vel, bridge_mid_acc.  ``mid_dofs`` /
+    (n_samples, 10) with columns body_disp, body_acc, axle_disp, axle_acc,
+    contact_force, bridge_mid_disp, bridge_mid_vel, bridge_mid_acc, body_vel, axle_vel
+    (instantaneous values; the caller forms period means from the velocities).  ``mid_dofs`` /
     ``mid_n`` are the free DOFs and {N} of the midspan.
     """
     k = k_start
@@ -388,11 +389,14 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
         k += substeps
         disp = 0.0
         acc_u = 0.0
+        vel_u = 0.0
         for j in range(4):
             d = dofs[k, j]
             disp += N[k, j] * u[d]
             acc_u += N[k, j] * acc[d] + 2 * v * N1[k, j] * vel[d] + v * v * N2[k, j] * u[d]
+            vel_u += N[k, j] * vel[d] + v * N1[k, j] * u[d]
         acc_u += v * v * lift_curvature[k]
+        vel_u += v * lift_slope[k]
         md = 0.0
         mvel = 0.0
         ma = 0.0
@@ -409,3 +413,5 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
         out[i, 5] = md
         out[i, 6] = mvel
         out[i, 7] = ma
+        out[i, 8] = state[1]
+        out[i, 9] = vel_u

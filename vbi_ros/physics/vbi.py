@@ -52,7 +52,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .road import RoadProfile
 from .vehicle import Vehicle
 
-__all__ = ["SensorSample", "VbiStepper", "SAMPLE_FIELDS"]
+__all__ = ["SensorSample", "VbiStepper", "SAMPLE_FIELDS", "SENSOR_SAMPLING"]
 
 # Newmark average acceleration
 BETA = 0.25
@@ -65,9 +65,12 @@ class SensorSample:
 
     ``t`` s; ``x_center`` wheel centre x_c (m); ``x_contact`` contact point x̄_c (m);
     ``wheel_lift`` r̄(x_c) (m); ``body_disp``/``axle_disp`` q_v/q_u (m, from the static
-    equilibrium on a flat rigid road); ``body_acc``/``axle_acc`` q̈_v/q̈_u (m/s²,
-    kinematic, no gravity); ``contact_force`` f_c (N, compressive positive, includes
-    the weight); ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc`` midspan w, ẇ,
+    equilibrium on a flat rigid road); ``body_acc``/``axle_acc`` what the accelerometers
+    report (m/s², kinematic, no gravity): q̈_v/q̈_u at the instant t with
+    ``sensor_sampling="point"``, their mean over the sensor period (t − Δt, t] with
+    ``"average"``; ``body_vel``/``axle_vel`` q̇_v/q̇_u (m/s), q̇_u = {N}ᵀ{q̇_b} + v{N′}ᵀ{q_b}
+    + v r̄′ (the time derivative of Eq. 22.5); ``contact_force`` f_c (N, compressive
+    positive, includes the weight, from the instantaneous accelerations); ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc`` midspan w, ẇ,
     ẅ (m, m/s, m/s²);
     ``speed`` v (m/s); ``on_bridge`` whether the contact point is on the bridge.
     """
@@ -80,6 +83,8 @@ class SensorSample:
     body_acc: float
     axle_disp: float
     axle_acc: float
+    body_vel: float
+    axle_vel: float
     contact_force: float
     bridge_mid_disp: float
     bridge_mid_vel: float
@@ -89,6 +94,8 @@ class SensorSample:
 
 
 SAMPLE_FIELDS = tuple(f.name for f in fields(SensorSample))
+#: what the accelerometers report: the instantaneous value, or the mean over the period
+SENSOR_SAMPLING = ("point", "average")
 
 
 class VbiStepper:
@@ -101,13 +108,23 @@ class VbiStepper:
     both run the same code.  :meth:`reset` starts the pass again from the initial state:
     bridge at rest, body in static equilibrium on the road at x_c = start_position,
     zero body velocity.
+
+    ``sensor_sampling`` is what the accelerometers report at each sensor instant t:
+    ``"point"`` the instantaneous accelerations (the paper's Newmark output), or
+    ``"average"`` their mean over the preceding sensor period, Δq̇/Δt (an integrating
+    accelerometer: gain |sinc(fΔt)|, zero at every multiple of 1/Δt, so sub-step content
+    near those multiples no longer folds into the band below Nyquist; delay Δt/2).  The
+    sample at t = 0 is a point value either way.
     """
 
     def __init__(self, bridge: Bridge, vehicle: Vehicle, road: RoadProfile, *, time_step: float = 1e-3,
                  substeps: int = 1, gravity: float = 9.81, duration: float = 0.0,
-                 method: str = "auto") -> None:
+                 method: str = "auto", sensor_sampling: str = "point") -> None:
         if time_step <= 0 or substeps < 1:
             raise ValueError("time_step must be > 0 and substeps >= 1")
+        if sensor_sampling not in SENSOR_SAMPLING:
+            raise ValueError(f"sensor_sampling must be one of {SENSOR_SAMPLING}, got {sensor_sampling!r}")
+        self.sensor_sampling = sensor_sampling
         if method == "auto":
             from ._fast import fast_available
 
@@ -231,6 +248,7 @@ class VbiStepper:
         """Initial state of a pass (t = 0): see the class docstring."""
         n = self.bridge.n_dof
         self.k = 0
+        self._last_sensor_vel: tuple[float, float] | None = None   # (q̇_v, q̇_u) of the last sample
         # one extra "ground" entry (index n) that stays 0: see _contact_tables
         self.u = np.zeros(n + 1)
         self.vel = np.zeros(n + 1)
@@ -380,12 +398,18 @@ class VbiStepper:
         u, vel, acc = self.u[dofs], self.vel[dofs], self.acc[dofs]
         axle_disp = N @ u + lift
         axle_acc = N @ acc + 2 * v * (N1 @ vel) + v * v * (N2 @ u) + v * v * self.lift_curvature[k]
+        axle_vel = float(N @ vel + v * (N1 @ u) + v * self.lift_slope[k])
         md, mn = self._mid[0], self._mid[1]  # midspan: free DOFs only
         f_c = (self._mv + self._mu) * self.gravity + self._mv * self.av + self._mu * axle_acc
+        body_acc_out, axle_acc_out = self.av, float(axle_acc)
+        if self.sensor_sampling == "average" and self._last_sensor_vel is not None:
+            body_acc_out = (self.vv - self._last_sensor_vel[0]) / self.time_step
+            axle_acc_out = (axle_vel - self._last_sensor_vel[1]) / self.time_step
+        self._last_sensor_vel = (self.vv, axle_vel)
         return SensorSample(
             t=k * self.dt, x_center=self.x_center[k], x_contact=self.x_center[k] + self.contact_offset[k],
-            wheel_lift=lift, body_disp=self.qv, body_acc=self.av, axle_disp=float(axle_disp),
-            axle_acc=float(axle_acc), contact_force=float(f_c),
+            wheel_lift=lift, body_disp=self.qv, body_acc=body_acc_out, axle_disp=float(axle_disp),
+            axle_acc=axle_acc_out, body_vel=self.vv, axle_vel=axle_vel, contact_force=float(f_c),
             bridge_mid_disp=float(mn @ self.u[md]), bridge_mid_vel=float(mn @ self.vel[md]),
             bridge_mid_acc=float(mn @ self.acc[md]),
             speed=v, on_bridge=bool(self._on_bridge[k]))
@@ -439,7 +463,7 @@ class VbiStepper:
         if self._fast_args is None:
             self._fast_args = stepper_arguments(self)
         state = np.array([self.qv, self.vv, self.av])
-        table = np.empty((remaining, 8))
+        table = np.empty((remaining, 10))
         k0 = self.k
         record_samples(k0, remaining, self.substeps, state, self.u, self.vel, self.acc,
                        np.ascontiguousarray(self._mid[0]), np.ascontiguousarray(self._mid[1]), table,
@@ -448,7 +472,14 @@ class VbiStepper:
         self.k = k0 + remaining * self.substeps
         ks = k0 + self.substeps * np.arange(1, remaining + 1)
         cols = dict(zip(("body_disp", "body_acc", "axle_disp", "axle_acc", "contact_force",
-                         "bridge_mid_disp", "bridge_mid_vel", "bridge_mid_acc"), table.T))
+                         "bridge_mid_disp", "bridge_mid_vel", "bridge_mid_acc", "body_vel", "axle_vel"),
+                        table.T))
+        if remaining:
+            if self.sensor_sampling == "average" and self._last_sensor_vel is not None:
+                for name, prev in zip(("body", "axle"), self._last_sensor_vel):
+                    vel = cols[f"{name}_vel"]
+                    cols[f"{name}_acc"] = np.diff(vel, prepend=prev) / self.time_step
+            self._last_sensor_vel = (float(cols["body_vel"][-1]), float(cols["axle_vel"][-1]))
         cols.update(t=ks * self.dt, x_center=self.x_center[ks],
                     x_contact=self.x_center[ks] + self.contact_offset[ks], wheel_lift=self.lift[ks],
                     speed=np.full(remaining, self.vehicle.speed), on_bridge=self._on_bridge[ks])
