@@ -593,3 +593,30 @@ def test_player_rejects_randomly_truncated_bags(env, tmp_path, procs):
         assert "Traceback" not in out + err, err
         assert len(errors) == 1 and cut.name in errors[0], (off, err)
     print("truncated bags:\n  " + "\n  ".join(lines))
+
+
+@pytest.mark.ros
+def test_signals_during_start_up_are_never_lost(env, tmp_path, procs):
+    """SIGINT or SIGTERM at seeded random moments of a node's first 1.5 s (while it is
+    still importing rclpy and scipy, declaring parameters, or already spinning) must end
+    it with exit status 0 and no traceback.  Before vbi_ros.launcher, a SIGINT caught
+    inside an import was swallowed and the identifier then ran until killed."""
+    rng = np.random.default_rng(1214)
+    cases = []
+    for i in range(8):
+        module = ("vbi_ros.identifier_node", "vbi_ros.bridge_sim_node")[i % 2]
+        exe = [sys.executable, "-m", module] if i % 4 < 2 else [str(Path(sys.executable).parent / module.split(".")[1][:-5])]
+        sig = (signal.SIGINT, signal.SIGTERM)[(i // 2) % 2]
+        cases.append((exe, sig, float(rng.uniform(0.15, 1.5))))
+    for exe, sig, delay in cases:
+        if not Path(exe[0]).exists():
+            pytest.skip(f"{exe[0]} not installed")
+        p = start_process(exe + ["--ros-args", "-p", "simulation.real_time_factor:=1.0"]
+                          if "bridge_sim" in " ".join(exe) else exe, env, tmp_path)
+        procs.append(p)
+        time.sleep(delay)
+        p.popen.send_signal(sig)
+        code = wait_exit(p, 30.0)
+        out, err = p.output()
+        assert code == 0, (exe, signal.Signals(sig).name, f"{delay:.2f} s", code, err[-1500:])
+        assert "Traceback" not in out + err, err

@@ -39,6 +39,10 @@ Publishes (all reliable, volatile unless noted; depth 1000 for the sensor stream
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # a node process: catch SIGINT/SIGTERM before the heavy imports
+    from vbi_ros import launcher
+    launcher.install()
+
 import math
 import sys
 import time

@@ -34,6 +34,10 @@ Crossings
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # a node process: catch SIGINT/SIGTERM before the heavy imports
+    from vbi_ros import launcher
+    launcher.install()
+
 import math
 import sys
 import time

@@ -17,7 +17,6 @@ uses the still-valid context to take what is queued before closing its bag.
 from __future__ import annotations
 
 import faulthandler
-import signal
 from contextlib import contextmanager
 from typing import Callable, Iterator, TypeVar
 
@@ -33,23 +32,19 @@ __all__ = ["create_node_or_none", "init_with_stop_flag", "running", "shutdown_cl
 
 
 def init_with_stop_flag(args=None) -> dict:
-    """``rclpy.init`` without rclpy's signal handlers; returns ``stop``, a dict whose
-    ``"signal"`` becomes SIGINT or SIGTERM when one arrives.  The context stays valid
+    """``rclpy.init`` without rclpy's signal handlers; returns ``stop``
+    (:data:`vbi_ros.launcher.STOP`), whose ``"signal"`` becomes SIGINT or SIGTERM when one
+    arrives, even before this call (:mod:`vbi_ros.launcher`).  The context stays valid
     after the signal, so the caller can finish (poll :func:`running`, then shut down).
     A crash in native code prints the Python stack (``faulthandler``) before dying."""
     from rclpy.signals import SignalHandlerOptions
 
+    from . import launcher
+
     faulthandler.enable()
-
+    launcher.install()          # already done by the entry points; a signal may be pending
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    return stop
+    return launcher.install()
 
 
 def running(stop: dict) -> bool:

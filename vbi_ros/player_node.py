@@ -20,6 +20,10 @@ traceback.  A topic whose type is not installed is skipped with a warning.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # a node process: catch SIGINT/SIGTERM before the heavy imports
+    from vbi_ros import launcher
+    launcher.install()
+
 import sys
 import time
 

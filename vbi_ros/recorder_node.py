@@ -25,6 +25,10 @@ An existing ``output`` is never overwritten (exit 1 with the reason).
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # a node process: catch SIGINT/SIGTERM before the heavy imports
+    from vbi_ros import launcher
+    launcher.install()
+
 import importlib
 import os
 import struct
