@@ -259,3 +259,52 @@ def test_clean_shutdown_on_signal(ros, start, sig):
     feed(node, ex, pub, signal_samples(0.6, [(8.0, 1.0)]))      # busy with data when stopped
     stop_process(proc, sig)
     node.destroy_publisher(pub)
+
+
+def test_set_parameters_at_run_time(ros, start):
+    """A run-time (analysis) parameter is applied to what the node computes next; a value
+    out of range, one that breaks a cross-field rule, one of the wrong type and a change
+    to a read-only parameter are refused with a reason (naming the parameter, except for
+    the type, which rclpy refuses itself), and the node keeps its old value and keeps
+    identifying."""
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    node, ex = ros
+    proc = start(input_timeout=0.3)
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    spec = Collector(node, Float64MultiArray, "identification/spectrum", 50)
+    freqs = Collector(node, Float64MultiArray, "identification/frequencies", 50)
+    wait_connected(node, ex, pub, proc)
+    client = AsyncParameterClient(node, "identifier")
+    assert client.wait_for_services(10.0), "parameter services of /identifier not available"
+
+    def set_one(name, value):
+        fut = client.set_parameters([Parameter(name, value=value)])
+        assert spin_until(ex, fut.done, 10.0), "no set_parameters response"
+        return fut.result().results[0]
+
+    ok = set_one("f_max", 30.0)
+    assert ok.successful, ok.reason
+    for name, value, words in [("f_max", 1.0, ["f_max"]),              # below f_min = 2 Hz
+                               ("f_max", -5.0, ["f_max"]),             # out of range
+                               ("threshold_db", "loud", ["DOUBLE"]),   # wrong type (rclpy says so)
+                               ("window_length", 2.0, [])]:             # read-only
+        bad = set_one(name, value)
+        assert not bad.successful, (name, value)
+        for w in words:
+            assert w in bad.reason, (name, bad.reason)
+    got = client.get_parameters(["f_max"])
+    assert spin_until(ex, got.done, 10.0)
+    value = got.result().values[0]
+    assert value.type == ParameterType.PARAMETER_DOUBLE and value.double_value == 30.0
+
+    feed(node, ex, pub, signal_samples(4.0, TONES))
+    assert spin_until(ex, lambda: len(spec.msgs) > 0 and len(freqs.msgs) >= 2, 10.0), proc.output()[1]
+    s = spec.msgs[-1]
+    n = s.layout.dim[1].size
+    assert np.array(s.data[:n]).max() <= 30.0 + 0.5                      # the new band
+    found = np.array(freqs.msgs[-1].data)
+    assert len(found) == 2 and np.all(np.abs(found - [6.1, 17.3]) < 0.05), found   # 42.7 Hz now out
+    stop_process(proc)

@@ -100,9 +100,19 @@ def stamps(msgs) -> np.ndarray:
     return np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64)
 
 
-def contiguous(s: np.ndarray) -> bool:
-    """Stamps exactly 1 ms apart (±1 µs) from the first to the last."""
-    return len(s) > 0 and bool(np.all(np.abs(np.diff(s) - DT_NS) <= 1000))
+#: the first stamps a new reliable reader gets may have holes while Fast DDS is still
+#: matching it to the running writer (a volatile late joiner: seen here as 2-3 ms holes
+#: among the first 40 ms of the axle topic, once in a few runs); that is before the
+#: recorder holds anything, so contiguity is checked from MATCHING_NS after the first stamp
+MATCHING_NS = 100_000_000
+
+
+def contiguous(s: np.ndarray, settle_ns: int = 0) -> bool:
+    """Stamps exactly 1 ms apart (±1 µs) from ``settle_ns`` after the first to the last."""
+    if len(s) == 0:
+        return False
+    s = s[s >= s[0] + settle_ns]
+    return bool(np.all(np.abs(np.diff(s) - DT_NS) <= 1000))
 
 
 def steps(s: np.ndarray):
@@ -471,7 +481,7 @@ IN_FLIGHT = 150
 def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
     """SIGINT, SIGTERM, SIGKILL, 3 trials each, at seeded random points 0.3-2.0 s after the
     first chunk of the recording of a running simulator is on disk (real time, unlimited passes).  SIGINT/SIGTERM: exit 0,
-    a valid bag (BagReader and rosbags), contiguous Imu stamps from the first, up to the
+    a valid bag (BagReader and rosbags), contiguous Imu stamps (after MATCHING_NS), up to the
     signal (within IN_FLIGHT samples).  SIGKILL: ``vbi-bag recover`` rescues a bag with
     contiguous stamps, losing at most the unfinished chunk (<= the largest chunk's body-IMU
     count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples."""
@@ -548,7 +558,8 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
                           + (f", {len(chunks)} complete chunks of <= {max(chunks, default=0)} body Imu" if chunks or
                              sig == signal.SIGKILL else ""))
             for s in (body, axle):
-                assert contiguous(s), (name, delay, len(s), steps(s), sim_ran, rec.output()[1][-3000:])
+                assert contiguous(s, MATCHING_NS), (name, delay, len(s), steps(s), sim_ran,
+                                                    rec.output()[1][-3000:])
             if sig == signal.SIGKILL:
                 assert len(body) == sum(chunks)
                 bound = min(max(chunks, default=0), int(FLUSH_PERIOD * 1000)) + IN_FLIGHT
@@ -620,3 +631,27 @@ def test_signals_during_start_up_are_never_lost(env, tmp_path, procs):
         out, err = p.output()
         assert code == 0, (exe, signal.Signals(sig).name, f"{delay:.2f} s", code, err[-1500:])
         assert "Traceback" not in out + err, err
+
+
+@pytest.mark.ros
+def test_player_signals_at_random_points(env, tmp_path, procs):
+    """The player, looping over the shipped bag, stopped by SIGINT or SIGTERM at seeded
+    random moments (before, during and between loops): exit status 0 within a few
+    seconds, no traceback, nothing written."""
+    rng = np.random.default_rng(605)
+    before = set(tmp_path.iterdir())
+    for i in range(6):
+        sig = (signal.SIGINT, signal.SIGTERM)[i % 2]
+        delay = float(rng.uniform(0.2, 4.0))
+        p = start_process([sys.executable, "-m", "vbi_ros.player_node", str(SHIPPED_BAG), "--ros-args",
+                           "-p", "loop:=true", "-p", "rate:=4.0"], env, tmp_path / f"logs{i}")
+        procs.append(p)
+        time.sleep(delay)
+        t0 = time.monotonic()
+        p.popen.send_signal(sig)
+        code = wait_exit(p, 30.0)
+        out, err = p.output()
+        assert code == 0, (signal.Signals(sig).name, f"{delay:.2f} s", code, err[-1500:])
+        assert "Traceback" not in out + err, err
+        assert time.monotonic() - t0 < 10.0
+    assert {q for q in tmp_path.iterdir() if not q.name.startswith("logs")} == before
