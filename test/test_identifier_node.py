@@ -106,13 +106,21 @@ def signal_samples(T, freqs_amps, t0=1000.0, seed=0):
 TONES = [(6.1, 1.0), (17.3, 0.1), (42.7, 0.01)]
 
 
-def test_identifies_frequencies_and_latches_crossing_result(ros, start):
+def identifier_with_outputs(ros, start):
+    """An identifier process (input_timeout 0.3 s), this process's Imu publisher to it and
+    collectors of its frequencies and spectrum, connected: (proc, pub, freqs, spec)."""
     node, ex = ros
     proc = start(input_timeout=0.3)
     pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
     freqs = Collector(node, Float64MultiArray, "identification/frequencies", 50)
-    spec = Collector(node, Float64MultiArray, "identification/spectrum", 10)
+    spec = Collector(node, Float64MultiArray, "identification/spectrum", 50)
     wait_connected(node, ex, pub, proc)
+    return proc, pub, freqs, spec
+
+
+def test_identifies_frequencies_and_latches_crossing_result(ros, start):
+    node, ex = ros
+    proc, pub, freqs, spec = identifier_with_outputs(ros, start)
     assert spin_until(ex, lambda: node.count_publishers("/identification/frequencies") > 0, 10.0)
     feed(node, ex, pub, signal_samples(4.0, TONES))
     assert spin_until(ex, lambda: len(freqs.msgs) >= 8, 10.0), len(freqs.msgs)
@@ -272,11 +280,7 @@ def test_set_parameters_at_run_time(ros, start):
     from rclpy.parameter_client import AsyncParameterClient
 
     node, ex = ros
-    proc = start(input_timeout=0.3)
-    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
-    spec = Collector(node, Float64MultiArray, "identification/spectrum", 50)
-    freqs = Collector(node, Float64MultiArray, "identification/frequencies", 50)
-    wait_connected(node, ex, pub, proc)
+    proc, pub, freqs, spec = identifier_with_outputs(ros, start)
     client = AsyncParameterClient(node, "identifier")
     assert client.wait_for_services(10.0), "parameter services of /identifier not available"
 
