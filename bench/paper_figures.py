@@ -239,6 +239,18 @@ def _dev(a: np.ndarray, ref: np.ndarray) -> float:
     return 100.0 * float(np.max(np.abs(a - ref)) / np.max(np.abs(ref)))
 
 
+def _save(fig, path: Path, title: str, rect=None) -> Path:
+    """Title, lay out, write ``path`` and close ``fig``; returns ``path``."""
+    fig.suptitle(title, fontsize=11)
+    if rect is None:
+        fig.tight_layout()
+    else:
+        fig.tight_layout(rect=rect)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def fig_bridge(d: dict, out: Path) -> Path:
     sim, fine, t, tr, ref, k = d["sim"], d["fine"], d["sim"]["t"], d["t_ref"], d["modal"], d["stride"]
     fs_ref = 1.0 / (tr[1] - tr[0])
@@ -298,13 +310,8 @@ def fig_bridge(d: dict, out: Path) -> Path:
     ax.set_ylim(-1.2 * top, 1.7 * top)
     ax.set_title(f"(c) zoom {lo:g}-{hi:g} s, unfiltered: the high modes (5, 7, … ∝ 1/n) differ with the "
                  "discretisation", loc="left", fontsize=10)
-    fig.suptitle("Fig. 22.2 reproduced: verification case (config/paper_verification.yaml: no damping, "
-                 "smooth road)", fontsize=11)
-    fig.tight_layout()
-    path = out / "fig22_2_bridge.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig22_2_bridge.png", "Fig. 22.2 reproduced: verification case (config/paper_verification.yaml: no damping, "
+                 "smooth road)")
 
 
 def fig_vehicle(d: dict, out: Path) -> Path:
@@ -334,13 +341,8 @@ def fig_vehicle(d: dict, out: Path) -> Path:
                       "positive)", loc="left", fontsize=10)
     axes[1].set_title("(b) vehicle body acceleration q̈_v (kinematic, no gravity)", loc="left", fontsize=10)
     axes[1].set_xlabel("time t (s)   (wheel centre at x = v·t, v = 5 m/s)")
-    fig.suptitle("Fig. 22.3 reproduced: verification case (config/paper_verification.yaml: no damping, "
-                 "smooth road)", fontsize=11)
-    fig.tight_layout()
-    path = out / "fig22_3_vehicle.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig22_3_vehicle.png", "Fig. 22.3 reproduced: verification case (config/paper_verification.yaml: no damping, "
+                 "smooth road)")
 
 
 def _wheel_panel(ax, d: dict, title: str) -> None:
@@ -388,13 +390,8 @@ def fig_wheel_path(out: Path) -> Path:
                  f"asperities (max r̄ − r = "
                  f"{1e3 * np.max(b['lift'] - b['road_obj'].height(b['x'])):.1f} mm)")
     axes[1].set_xlabel("position along the bridge x (m): road at x, wheel centre x_c")
-    fig.suptitle("Fig. 22.4 reproduced: moving path of the wheel (rigid disk R = 0.3 m) over the road "
-                 "roughness", fontsize=11)
-    fig.tight_layout()
-    path = out / "fig22_4_wheel_path.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig22_4_wheel_path.png", "Fig. 22.4 reproduced: moving path of the wheel (rigid disk R = 0.3 m) over the road "
+                 "roughness")
 
 
 def fig_spectrum(d: dict, out: Path) -> Path:
@@ -447,13 +444,9 @@ def fig_spectrum(d: dict, out: Path) -> Path:
             axz.set_ylabel("amplitude (dB re 1 m/s²)", fontsize=9)
     fig.text(0.01, 0.005, "(b) zoom ±15 % around each true bridge frequency (dashed; shaded: ±5 %, the paper's "
              "criterion); ▼ identified peaks", fontsize=9)
-    fig.suptitle("Fig. 22.5 reproduced: vehicle body acceleration spectrum and identified bridge frequencies",
-                 fontsize=11)
-    fig.tight_layout(rect=(0, 0.02, 1, 1))
-    path = out / "fig22_5_spectrum.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig22_5_spectrum.png",
+                 "Fig. 22.5 reproduced: vehicle body acceleration spectrum and identified bridge frequencies",
+                 rect=(0, 0.02, 1, 1))
 
 
 def main(argv: list[str] | None = None) -> int:
