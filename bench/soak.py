@@ -30,7 +30,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -38,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "test"))
 
-from ros_helpers import ros_env  # noqa: E402  (own ROS_DOMAIN_ID, LOCALHOST discovery)
+from ros_helpers import apply_env, ros_env  # noqa: E402  (own ROS_DOMAIN_ID, LOCALHOST discovery)
+from vbi_ros.scan import CHILD_CPU_SECONDS, PipelineListener, poll_child  # noqa: E402
 
 NAMES = ("bridge_sim", "identifier", "recorder")
 MODULES = {"bridge_sim": "vbi_ros.bridge_sim_node", "identifier": "vbi_ros.identifier_node",
@@ -69,50 +69,6 @@ def cpu_seconds(pid: int) -> float:
         return math.nan
 
 
-class Listener:
-    """In-process subscriber: the identifier's last /diagnostics and its crossing results."""
-
-    def __init__(self, domain_id: int):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import Float64MultiArray
-
-        self.rclpy = rclpy
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = rclpy.create_node("soak_listener", context=self.ctx)
-        self.diagnostics: dict[str, str] = {}
-        self.crossings: list[list[float]] = []
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        self.node.create_subscription(Float64MultiArray, "identification/crossing_frequencies",
-                                      lambda m: self.crossings.append(list(m.data)), latched)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on_diag(self, msg) -> None:
-        for status in msg.status:
-            if status.name.startswith("identifier"):
-                self.diagnostics = {kv.key: kv.value for kv in status.values}
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.ctx.ok():
-            self.executor.spin_once(timeout_sec=0.1)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.ctx.try_shutdown()
-
-
 def pass_seconds(config: Path, overrides: list[str]) -> float:
     from vbi_ros.params import load_parameter_file
     from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
@@ -128,18 +84,14 @@ class Child:
             self.popen = subprocess.Popen(args, env=env, stdout=f, stderr=subprocess.STDOUT,
                                           stdin=subprocess.DEVNULL, start_new_session=True)
         self.pid = self.popen.pid
-        self.cpu_total = math.nan     # from wait4 rusage once reaped
+
+    @property
+    def cpu_total(self) -> float:
+        """CPU seconds (user + system) once reaped by :meth:`poll` (wait4 rusage), else nan."""
+        return CHILD_CPU_SECONDS.get(self.pid, math.nan)
 
     def poll(self) -> int | None:
-        if self.popen.returncode is None:
-            try:
-                pid, status, usage = os.wait4(self.pid, os.WNOHANG)
-            except ChildProcessError:
-                return self.popen.poll()
-            if pid:
-                self.cpu_total = usage.ru_utime + usage.ru_stime
-                self.popen.returncode = os.waitstatus_to_exitcode(status)
-        return self.popen.returncode
+        return poll_child(self.popen)
 
     def stop(self, timeout: float = 20.0) -> int:
         """SIGINT, then SIGKILL (this pid only) if it does not exit in ``timeout``."""
@@ -173,6 +125,7 @@ def main(argv=None) -> int:
     if bag.exists():
         ap.error(f"{bag} exists")
     env = ros_env()
+    apply_env(env)                       # the in-process listener joins the same domain
     domain = int(env["ROS_DOMAIN_ID"])
     cfg = str(a.config.resolve())
     one_pass = pass_seconds(a.config, [])
@@ -182,7 +135,7 @@ def main(argv=None) -> int:
           f"sampling every {a.interval:g} s; ROS_DOMAIN_ID {domain}; logs in {workdir}", flush=True)
 
     py = [sys.executable, "-m"]
-    listener = Listener(domain)
+    listener = PipelineListener()
     children: dict[str, Child] = {}
     samples: list[tuple[float, dict[str, float], dict[str, float]]] = []   # (t, rss, cpu s)
     t0 = time.monotonic()

@@ -83,10 +83,14 @@ def format_table(result: ScanResult) -> str:
     return "\n".join(lines)
 
 
-class _Listener:
-    """In-process subscriber collecting the ground truth and the crossing estimates."""
+class PipelineListener:
+    """In-process subscriber (its own spinning thread, on the default context and the
+    environment's ROS_DOMAIN_ID) collecting what a scan produces: ``truth`` (the
+    simulator's bridge/modal_frequencies), ``crossings`` (every
+    identification/crossing_frequencies) and ``diagnostics`` (the identifier's last
+    /diagnostics values).  Also used by bench/soak.py."""
 
-    def __init__(self, namespace: str):
+    def __init__(self, namespace: str = "/"):
         import rclpy
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -131,11 +135,11 @@ class _Listener:
         self.rclpy.try_shutdown()
 
 
-#: CPU seconds (user + system) of each finished child, by pid (filled by _poll)
-_CPU: dict[int, float] = {}
+#: CPU seconds (user + system) of each finished child, by pid (filled by poll_child)
+CHILD_CPU_SECONDS: dict[int, float] = {}
 
 
-def _poll(proc: subprocess.Popen) -> int | None:
+def poll_child(proc: subprocess.Popen) -> int | None:
     """``proc.poll()`` that also keeps the child's CPU time (``os.wait4`` rusage)."""
     if proc.returncode is None:
         try:
@@ -143,14 +147,14 @@ def _poll(proc: subprocess.Popen) -> int | None:
         except ChildProcessError:
             return proc.poll()
         if pid:
-            _CPU[proc.pid] = usage.ru_utime + usage.ru_stime
+            CHILD_CPU_SECONDS[proc.pid] = usage.ru_utime + usage.ru_stime
             proc.returncode = os.waitstatus_to_exitcode(status)
     return proc.returncode
 
 
 def _wait(proc: subprocess.Popen, timeout: float) -> int | None:
     end = time.monotonic() + timeout
-    while _poll(proc) is None and time.monotonic() < end:
+    while poll_child(proc) is None and time.monotonic() < end:
         time.sleep(0.02)
     return proc.returncode
 
@@ -158,7 +162,7 @@ def _wait(proc: subprocess.Popen, timeout: float) -> int | None:
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
     """SIGINT, then SIGTERM, then SIGKILL; the exit code."""
     for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-        if _poll(proc) is not None:
+        if poll_child(proc) is not None:
             break
         proc.send_signal(sig)
         _wait(proc, wait)
@@ -172,7 +176,7 @@ def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, 
     cfg = str(Path(config).resolve())
     extra = list(ros_args)
     ns_args = [] if namespace in ("", "/") else ["-r", f"__ns:={namespace}"]
-    listener = _Listener(namespace if namespace else "/")
+    listener = PipelineListener(namespace if namespace else "/")
     procs: dict[str, subprocess.Popen] = {}
     result = ScanResult()
     try:
@@ -193,11 +197,11 @@ def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, 
         procs["bridge_sim"] = subprocess.Popen(executable("bridge_sim") + sim_args)
         deadline = time.monotonic() + timeout
         sim = procs["bridge_sim"]
-        while _poll(sim) is None and time.monotonic() < deadline:
-            if any(_poll(p) not in (None, 0) for n, p in procs.items() if n != "bridge_sim"):
+        while poll_child(sim) is None and time.monotonic() < deadline:
+            if any(poll_child(p) not in (None, 0) for n, p in procs.items() if n != "bridge_sim"):
                 break
             time.sleep(0.1)
-        if _poll(sim) is None:
+        if poll_child(sim) is None:
             log("vbi-scan: simulator did not finish in time; stopping")
         elif sim.returncode == 0:
             # the identifier closes the crossing when the wheel leaves the bridge or
@@ -213,7 +217,7 @@ def run_scan(config: str, *, record: str | None = None, timeout: float = 600.0, 
         for name in ("bridge_sim", "recorder", "identifier"):
             if name in procs:
                 result.exit_codes[name] = _stop(procs[name])
-                result.cpu_seconds[name] = _CPU.get(procs[name].pid, float("nan"))
+                result.cpu_seconds[name] = CHILD_CPU_SECONDS.get(procs[name].pid, float("nan"))
         listener.close()
     return result
 
