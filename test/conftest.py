@@ -25,6 +25,18 @@ class SineProfile:
         return -self.a * self.k**2 * np.sin(self.k * np.asarray(x, float))
 
 
+@pytest.fixture(scope="module")
+def env():
+    """This test module's ROS 2 environment (ros_helpers.ros_env: its own ROS_DOMAIN_ID,
+    discovery on this machine only), also put into this process for in-process nodes.
+    Modules that run the colcon-installed executables override it with installed_env."""
+    pytest.importorskip("rclpy")
+    from ros_helpers import apply_env, ros_env
+    e = ros_env()
+    apply_env(e)
+    return e
+
+
 @pytest.fixture
 def paper_bridge():
     from vbi_ros.physics.beam import Bridge

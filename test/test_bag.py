@@ -27,15 +27,6 @@ def _ros():
     return pytest.importorskip("rclpy")
 
 
-@pytest.fixture(scope="module")
-def env():
-    _ros()
-    from ros_helpers import apply_env, ros_env
-    e = ros_env()
-    apply_env(e)
-    return e
-
-
 def sim_args(start_position: float):
     return [sys.executable, "-m", "vbi_ros.bridge_sim_node", "--ros-args", "--params-file", str(PAPER),
             "-p", "simulation.real_time_factor:=1.0", "-p", f"vehicle.start_position:={start_position!r}",

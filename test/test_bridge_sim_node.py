@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from colcon_ws import REPO, executable, installed_env, share, sourced  # noqa: E402
 from conftest import PAPER_FREQUENCIES  # noqa: E402
-from ros_helpers import (Recorder, _ros_value, apply_env, fast_executor, ros_env, reap, ros_test_node,  # noqa: E402
+from ros_helpers import (Recorder, _ros_value, fast_executor, reap, ros_test_node,  # noqa: E402
                          spin_until, stamp_ns, start_process, stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
@@ -43,10 +43,9 @@ START_TIMEOUT = 30.0
 
 # ---------------------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
-def env():
-    e = ros_env()
-    apply_env(e)
-    return installed_env(e)
+def env(env):
+    """conftest's env, with the colcon workspace's install/ sourced."""
+    return installed_env(env)
 
 
 @pytest.fixture(scope="module")

@@ -16,17 +16,16 @@ rclpy = pytest.importorskip("rclpy")
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from colcon_ws import COLCON, PACKAGE, executable, installed_env, share, sourced  # noqa: E402
-from ros_helpers import (Recorder, apply_env, fast_executor, ros_env, ros_test_node, spin_until,  # noqa: E402
+from ros_helpers import (Recorder, fast_executor, ros_test_node, spin_until,  # noqa: E402
                          stamp_ns, start_process, wait_exit)
 
 pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
-def env():
-    e = ros_env()
-    apply_env(e)
-    return installed_env(e)
+def env(env):
+    """conftest's env, with the colcon workspace's install/ sourced."""
+    return installed_env(env)
 
 
 @pytest.fixture(scope="module")

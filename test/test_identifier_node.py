@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import (apply_env, ros_env, reap, ros_test_node, spin_until, start_node_module,  # noqa: E402
+from ros_helpers import (reap, ros_test_node, spin_until, start_node_module,  # noqa: E402
                          stop_process, wait_exit)
 
 pytestmark = pytest.mark.ros
@@ -26,13 +26,6 @@ RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@pytest.fixture(scope="module")
-def env():
-    e = ros_env()
-    apply_env(e)
-    return e
 
 
 @pytest.fixture(scope="module")

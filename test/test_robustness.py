@@ -33,7 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import (Recorder, apply_env, fast_executor, kill, ros_env, spin_until,  # noqa: E402
+from ros_helpers import (Recorder, fast_executor, kill, spin_until,  # noqa: E402
                          stamp_ns, start_node_module, start_process, stop_process, wait_exit,
                          wait_for_output)
 from test_identifier_node import Collector, diag_values, imu, signal_samples  # noqa: E402
@@ -52,13 +52,6 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Relia
 
 
 # ---------------------------------------------------------------------------- fixtures
-@pytest.fixture(scope="module")
-def env():
-    e = ros_env()
-    apply_env(e)
-    return e
-
-
 @pytest.fixture(scope="module")
 def ros(env):
     ctx = rclpy.Context()
