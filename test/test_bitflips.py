@@ -42,8 +42,7 @@ def source(tmp_path_factory):
     assert damage == ""
     bag = writer.path
     mcap = next(bag.glob("*.mcap"))
-    reader = bagmod.BagReader(bag)
-    messages = [(t, m.log_time, m.publish_time, m.sequence, bytes(m.data)) for t, m in reader.messages()]
+    messages = read_all(bag)
     assert len(messages) > 800
     assert bagmod.validate_file(mcap).chunks > 5
     return mcap.read_bytes(), messages

@@ -61,6 +61,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from vbi_ros import launcher
 from vbi_ros.node_main import create_node_or_none, init_with_stop_flag, running, shutdown_cleanly
 from vbi_ros.ros_parameters import declare_schema, schema_guard
 from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, REPORTED_MODES, stepper_from_params
@@ -88,7 +89,7 @@ class BridgeSim(Node):
 
     def __init__(self) -> None:
         super().__init__("bridge_sim")
-        self.stop = {"signal": None}   # main() replaces it with the SIGINT/SIGTERM flag
+        self.stop = launcher.STOP      # SIGINT/SIGTERM flag of this process (vbi_ros.launcher)
         self.params = p = declare_schema(self, BRIDGE_SIM_SCHEMA)
         schema_guard(self, BRIDGE_SIM_SCHEMA)
         self.stepper = stepper_from_params(p)
@@ -250,7 +251,6 @@ def main(args=None) -> int:
     node = create_node_or_none(BridgeSim, "bridge_sim")
     if node is None:
         return 2
-    node.stop = stop
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     with shutdown_cleanly(node, executor):

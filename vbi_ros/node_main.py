@@ -42,9 +42,9 @@ def init_with_stop_flag(args=None) -> dict:
     from . import launcher
 
     faulthandler.enable()
-    launcher.install()          # already done by the entry points; a signal may be pending
+    stop = launcher.install()   # already done by the entry points; a signal may be pending
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    return launcher.install()
+    return stop
 
 
 def running(stop: dict) -> bool:
