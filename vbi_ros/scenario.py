@@ -18,6 +18,8 @@ import numpy as np
 from .params import Parameter as P
 from .params import ParameterError, ParameterSchema
 from .physics.beam import Bridge, analytical_frequencies
+from .physics.road import FileRoad
+from .physics.vbi import SENSOR_SAMPLING
 from .physics.vehicle import VEHICLE_MODELS, Vehicle
 
 __all__ = ["BRIDGE_SIM_SCHEMA", "NODE_ONLY", "REPORTED_MODES", "bridge_from_params", "vehicle_from_params",
@@ -76,7 +78,7 @@ SIMULATION_PARAMETERS = [
     P("road.file_interpolation", str, "linear", "", "Between the file's points: linear (a polyline; "
       "every point is a slope kink, felt as an impulse, right for obstacles and for a path "
       "sampled at the file's spacing) or cubic (C2 spline: the file as samples of a smooth road)",
-      choices=("linear", "cubic")),
+      choices=FileRoad.KINDS),
     # ------------------------------------------------------------------ solver
     P("solver.time_step", float, 0.001, "s", "Sensor sampling period Δt (one output sample per Δt)",
       0.0, 1.0, exclusive_minimum=True),
@@ -89,7 +91,7 @@ SIMULATION_PARAMETERS = [
     P("imu.sampling", str, "point", "", "What the accelerometers report at each sample: point (the "
       "instantaneous acceleration, as the paper) or average (the mean over the sensor period, "
       "an integrating sensor: sub-step content near multiples of 1/time_step no longer aliases)",
-      choices=("point", "average")),
+      choices=SENSOR_SAMPLING),
 ]
 
 
@@ -155,8 +157,13 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
     # per shortest road wavelength, or the road input (and r̄'' from it) is aliased
     # (r̄'' by central differences is then still 20-80 % off for those components;
     # more sub-steps fix that)
-    shortest = {"iso8608": 1.0 / v["road.max_wavenumber"], "sine": v["road.sine_wavelength"],
-                "file": 2.0 * file_spacing if v["road.profile"] == "file" else None}.get(v["road.profile"])
+    shortest = None
+    if v["road.profile"] == "iso8608":
+        shortest = 1.0 / v["road.max_wavenumber"]
+    elif v["road.profile"] == "sine":
+        shortest = v["road.sine_wavelength"]
+    elif v["road.profile"] == "file":
+        shortest = 2.0 * file_spacing
     if shortest is not None:
         spacing = v["vehicle.speed"] * v["solver.time_step"] / v["solver.substeps"]
         if spacing > shortest / 2.0 * (1.0 + 1e-9):
@@ -187,8 +194,6 @@ def _check_file_road(v: Mapping[str, Any]) -> float:
       and the wheel then rolls around the corners of the interpolating polyline, which
       are artefacts of the sampling, not features of the road.
     """
-    from .physics.road import FileRoad
-
     path = v["road.file"]
     try:
         road = FileRoad(path, kind=v["road.file_interpolation"])

@@ -372,9 +372,11 @@ class FileRoad(RoadProfile):
     """
 
     name = "file"
+    #: the interpolations between the file's points
+    KINDS = ("linear", "cubic")
 
     def __init__(self, path: str | Path, *, kind: str = "linear"):
-        if kind not in ("linear", "cubic"):
+        if kind not in self.KINDS:
             raise ValueError(f"FileRoad kind must be 'linear' or 'cubic', got {kind!r}")
         self.path = Path(path)
         self.kind = kind

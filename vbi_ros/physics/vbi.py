@@ -70,8 +70,8 @@ class SensorSample:
     ``sensor_sampling="point"``, their mean over the sensor period (t − Δt, t] with
     ``"average"``; ``body_vel``/``axle_vel`` q̇_v/q̇_u (m/s), q̇_u = {N}ᵀ{q̇_b} + v{N′}ᵀ{q_b}
     + v r̄′ (the time derivative of Eq. 22.5); ``contact_force`` f_c (N, compressive
-    positive, includes the weight, from the instantaneous accelerations); ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc`` midspan w, ẇ,
-    ẅ (m, m/s, m/s²);
+    positive, includes the weight, from the instantaneous accelerations);
+    ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc`` midspan w, ẇ, ẅ (m, m/s, m/s²);
     ``speed`` v (m/s); ``on_bridge`` whether the contact point is on the bridge.
     """
 
