@@ -64,12 +64,13 @@ def create_node_or_none(factory: Callable[[], N], name: str) -> N | None:
 
 @contextmanager
 def shutdown_cleanly(node: Node, executor=None) -> Iterator[None]:
-    """Run the body; a signal-driven shutdown is a clean exit; always tear down.
+    """Run the body; a shutdown from outside is a clean exit; always tear down.
 
-    SIGINT/SIGTERM shut the context down from rclpy's signal handler, which can land
-    inside a callback (publishing, building a wait set) and raise an RCLError there:
-    an exception raised once the context is no longer valid is such a stop, anything
-    raised while it is valid is re-raised.
+    With :func:`init_with_stop_flag` a signal only sets the flag and the body returns
+    normally.  If the context is shut down by someone else (another thread, a
+    KeyboardInterrupt in a process that kept Python's handler), a call in progress can
+    raise an RCLError: an exception raised once the context is no longer valid is such a
+    stop, anything raised while it is valid is re-raised.
     """
     try:
         yield

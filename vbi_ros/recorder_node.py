@@ -261,7 +261,7 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from vbi_ros.node_main import init_with_stop_flag
+    from vbi_ros.node_main import init_with_stop_flag, running
 
     # the context must stay valid after the signal so the queued messages can still be taken
     stop = init_with_stop_flag(args)
@@ -280,7 +280,7 @@ def main(args=None) -> int:
     executor.add_node(node)
     code = 0
     try:
-        while stop["signal"] is None and rclpy.ok():
+        while running(stop):
             executor.spin_once(timeout_sec=0.05)
             node.writer.maybe_flush()
         node.drain_all()
