@@ -24,10 +24,6 @@ class SineProfile:
     def curvature(self, x):
         return -self.a * self.k**2 * np.sin(self.k * np.asarray(x, float))
 
-    def breakpoints(self, lo, hi):
-        """Slope kinks in [lo, hi]: none (RoadProfile's interface)."""
-        return np.empty(0)
-
 
 @pytest.fixture(scope="module")
 def env():

@@ -193,7 +193,9 @@ class VbiStepper:
             lift, offset = path.wheel_lift, path.contact_offset
         else:
             lift = self.road.height(xc)
-            if self.road.breakpoints(float(xc[0]), float(xc[-1])).size:
+            # roads need not derive from RoadProfile: one without breakpoints() has no kinks
+            breakpoints = getattr(self.road, "breakpoints", None)
+            if breakpoints is not None and breakpoints(float(xc[0]), float(xc[-1])).size:
                 # slope kinks (a linear-interpolated file): r'' is a sum of Dirac masses
                 # there, which road.curvature() cannot return; differencing r along the
                 # path spreads each over one step with the right impulse (the point
