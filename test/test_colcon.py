@@ -15,7 +15,7 @@ rclpy = pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import Imu  # noqa: E402
 
-from colcon_ws import COLCON, PACKAGE, executable, installed_env, share, sourced  # noqa: E402
+from colcon_ws import COLCON, PACKAGE, REPO, executable, installed_env, share, sourced  # noqa: E402
 from ros_helpers import (Recorder, fast_executor, ros_test_node, spin_until,  # noqa: E402
                          stamp_ns, start_process, wait_exit)
 
@@ -94,8 +94,14 @@ def test_installed_bridge_sim_runs_and_publishes(colcon_ws, env, ros, tmp_path):
     stamps = [stamp_ns(m.header.stamp) for m in body.msgs]
     assert stamps == sorted(stamps) and stamps[-1] == 500_000_000, stamps[-5:]
 
-    # where the node process loaded vbi_ros from (python -v: "# code object from '...pyc'")
-    sources = set(re.findall(r"(/\S*/vbi_ros/(?:\S+/)?\w+\.py)\b", err))
+    # where the node process loaded vbi_ros from (python -v: "# code object from '...pyc'"):
+    # the loaded files that are modules of the package (vbi_ros/..., vbi_ros/physics/...),
+    # matched by their path inside the package, so that a checkout in a folder itself
+    # named vbi_ros does not make every file under it look like one
+    package = REPO / PACKAGE
+    modules = [str(m.relative_to(package.parent)) for m in package.rglob("*.py")]
+    sources = {s for s in set(re.findall(r"(/\S+\.py)\b", err))
+               if any(s.endswith("/" + m) for m in modules)}
     assert any(s.endswith("/vbi_ros/bridge_sim_node.py") for s in sources), sorted(sources)[:10]
     install = str(colcon_ws / "install" / PACKAGE) + "/"
     outside = sorted(s for s in sources if not s.startswith(install))
