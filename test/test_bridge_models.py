@@ -62,11 +62,27 @@ def test_undamaged_modal_bridge_is_the_sine_series():
     dofs, N, N1, N2 = b.contact_shapes(x)
     k = np.arange(1, 9) * np.pi / 30.0
     on = (x >= 0) & (x <= 30.0)
-    np.testing.assert_allclose(N[on], np.sin(np.outer(x[on], k)), atol=1e-15)
-    np.testing.assert_allclose(N2[on], -np.sin(np.outer(x[on], k)) * k**2, atol=1e-15)
+    np.testing.assert_allclose(N[on], np.sin(np.outer(x[on], k)), atol=4e-15)       # phasor rotations: a few ulp
+    np.testing.assert_allclose(N2[on], -np.sin(np.outer(x[on], k)) * k**2, atol=4e-15 * k[-1] ** 2)
     assert np.all(N[~on] == 0.0) and np.all(dofs[~on] == 8) and np.all(dofs[on] == np.arange(8))
     np.testing.assert_allclose(b.mass_banded, 15000.0)            # m̄L/2
     assert b.damping_ratios(5).tolist() == [0.0] * 5
+
+
+def test_mode_shapes_of_many_modes_are_the_sines():
+    """The shapes of the most modes a bridge may keep (the tables are built by rotating
+    phasors, physics/_modal_fast.py) against numpy's sin and cos of the same arguments,
+    within the arguments' own rounding (|k x| up to 200π: ~1e-13)."""
+    from vbi_ros.physics.modal import MAX_MODES
+
+    b = ModalBridge(**BEAM, modes=MAX_MODES)
+    x = np.linspace(0.0, 30.0, 997)
+    _, N, N1, N2 = b.contact_shapes(x)
+    k = np.arange(1, MAX_MODES + 1) * np.pi / 30.0
+    kx = np.outer(x, k)
+    np.testing.assert_allclose(N, np.sin(kx), rtol=0, atol=2e-13)
+    np.testing.assert_allclose(N1 / k, np.cos(kx), rtol=0, atol=2e-13)
+    np.testing.assert_allclose(N2 / k**2, -np.sin(kx), rtol=0, atol=2e-13)
 
 
 def test_damaged_modes_are_normalised_orthogonal_and_bend_at_the_zone_edges():
@@ -192,8 +208,10 @@ COMB_CASES = [("short-stiff", 12.0), ("long-heavy", 18.0), ("slender", 7.0)]
 
 
 def _identified(params_: dict, band: float = 0.4):
-    """Bridge frequencies, mesh comb frequency and the identifier's peaks in the body
-    acceleration (identifier defaults, band up to ``band``·fs)."""
+    """Bridge frequencies (every mode up to 1.1 × the band's top: a mode the integrator
+    shows up to ~3 % low is a mode, not a comb line), mesh comb frequency and the
+    identifier's peaks in the body acceleration (identifier defaults, band up to
+    ``band``·fs)."""
     from vbi_ros.cli.simulate import simulate
     from vbi_ros.identification import IdentifierConfig, analyse_record
 
@@ -201,7 +219,8 @@ def _identified(params_: dict, band: float = 0.4):
     rate = 1.0 / params_["solver.time_step"]
     _, peaks = analyse_record(out["body_acc"], rate, IdentifierConfig(f_max=band * rate))
     bridge = bridge_from_params(params_)
-    return bridge.frequencies(12), [pk.frequency for pk in peaks]
+    modes = bridge.frequencies(40)
+    return modes[modes <= 1.1 * band * rate], [pk.frequency for pk in peaks]
 
 
 def _comb_peaks(peaks, modes, line, top):

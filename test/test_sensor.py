@@ -100,6 +100,36 @@ def test_streaming_and_whole_run_report_the_same_samples():
     np.testing.assert_array_equal(one["body_acc"], point["body_acc"])
 
 
+@pytest.mark.parametrize("config, duration, method", [("paper.yaml", 1.5, "fast"), ("two_axle.yaml", 1.0, "fast"),
+                                                      ("paper.yaml", 0.15, "banded"), ("two_axle.yaml", 0.1, "dense")])
+def test_filtered_samples_are_the_fine_record_through_scipy(config, duration, method):
+    """The filter runs inside the step loop (compiled kernel, or after each numpy step);
+    the reference is the same crossing point-sampled at the integrator's rate (one
+    sub-step of Δt/n) put through ``scipy.signal.sosfilt`` from steady state at the first
+    value and taken every n-th sample: every output field within round-off, the gyro and
+    every accelerometer of a two-axle vehicle included."""
+    from vbi_ros.physics.sensor import sensor_fields
+
+    p = load_parameter_file(ROOT / "config" / config, BRIDGE_SIM_SCHEMA, [f"simulation.duration={duration}",
+                                                                          "imu.sampling=filtered"])
+    n, dt = p["solver.substeps"], p["solver.time_step"]
+    assert n > 1
+    got = stepper_from_params(p, method=method).run()
+    fine = stepper_from_params({**p, "imu.sampling": "point", "solver.substeps": 1, "solver.time_step": dt / n},
+                               method=method).run()
+    sos = anti_alias_sos(1.0 / dt, n)
+    fields = sensor_fields(fine)
+    assert {"body_acc", "axle_acc", "contact_acc"} <= set(fields)
+    for name, series in fine.items():
+        expected = series[::n]
+        if name in fields:
+            expected = signal.sosfilt(sos, series, zi=signal.sosfilt_zi(sos) * series[0])[0][::n]
+            if np.any(series != 0.0):            # (a single axle's pitch channels are zero)
+                assert np.abs(expected - series[::n]).max() > 1e-6 * np.abs(expected).max(), name   # it filters
+        scale = max(1.0, float(np.abs(expected).max())) if expected.dtype != bool else 1.0
+        np.testing.assert_allclose(got[name], expected, rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
 @pytest.mark.parametrize("model", ["fe", "modal"])
 def test_no_folded_modes_reach_the_identifier(model):
     """A 20 m span (f_1 = 5.86 Hz) at 8 m/s, smooth road, undamped, 16 sub-steps: with

@@ -29,7 +29,7 @@ from .physics.beam import (
 from .physics.bridge import BRIDGE_MODELS, MAX_STIFFNESS_LOSS, damage_zones
 from .physics.modal import MAX_MODES, ModalBridge
 from .physics.road import FileRoad, Iso8608Road, RoadProfile, SineRoad, SmoothRoad
-from .physics.vbi import AXLE_FIELDS, SAMPLE_FIELDS, SENSOR_SAMPLING
+from .physics.vbi import SENSOR_SAMPLING
 from .physics.vehicle import TWO_AXLE_MODELS, TYRE_MODELS, VEHICLE_MODELS, Axle, Vehicle
 
 __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODES", "TRAFFIC_MODELS",
@@ -39,7 +39,7 @@ __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODE
            "resolved_modes", "contact_count"]
 
 #: what the accelerometers can report (``imu.sampling``; physics/sensor.py for filtered)
-IMU_SAMPLING = ("filtered", *SENSOR_SAMPLING)
+IMU_SAMPLING = SENSOR_SAMPLING
 #: the damage zones' parameters (equal-length arrays, one entry per zone); bridge_sim takes a
 #: run-time change of them at its next pass start
 DAMAGE_PARAMETERS = ("bridge.damage.start", "bridge.damage.end", "bridge.damage.stiffness_loss")
@@ -705,9 +705,6 @@ MEMORY_PER_STEP_ROAD = 176
 MEMORY_PER_CONTACT_DOF = 56
 #: ... the per-sample output arrays of a whole pass (vbi-simulate) ...
 MEMORY_PER_SAMPLE = 100
-#: ... plus, with ``imu.sampling: filtered`` and sub-steps, every internal step's output
-#: row and its filtered copy (two-axle vehicles: each axle's fields too) ...
-MEMORY_PER_FILTERED_STEP = 2 * 8 * len(SAMPLE_FIELDS)
 #: ... and what does not grow with the pass: road and wheel-envelope work blocks (up to
 #: ~80 MiB measured for the wheel model on an ISO 8608 road), the bridge matrices
 MEMORY_FIXED = 128 * 2**20
@@ -728,14 +725,7 @@ def memory_per_step(p: Mapping[str, Any]) -> int:
     vehicle's and the traffic's), :data:`MEMORY_PER_STEP_ROAD` + :data:`MEMORY_PER_CONTACT_DOF`
     × the contact's DOFs (4 for ``fe``, every mode for ``modal``)."""
     width = resolved_modes(p) if p["bridge.model"] == "modal" else 4
-    axles = 2 if p["vehicle.model"] in TWO_AXLE_MODELS else 0
-    filtered = MEMORY_PER_FILTERED_STEP + 2 * 8 * axles * len(AXLE_FIELDS) if _anti_aliased(p) else 0
-    return contact_count(p) * (MEMORY_PER_STEP_ROAD + MEMORY_PER_CONTACT_DOF * width) + filtered
-
-
-def _anti_aliased(p: Mapping[str, Any]) -> bool:
-    """Whether the pass's accelerometers go through the anti-alias filter."""
-    return p["imu.sampling"] == "filtered" and p["solver.substeps"] > 1
+    return contact_count(p) * (MEMORY_PER_STEP_ROAD + MEMORY_PER_CONTACT_DOF * width)
 
 
 def memory_estimate(p: Mapping[str, Any]) -> int:
@@ -820,16 +810,6 @@ def stepper_from_params(p: Mapping[str, Any], **kwargs):
     check_memory(p)
     bridge, vehicle, road = bridge_from_params(p), vehicle_from_params(p), road_from_params(p)
     traffic = traffic_from_params(p, vehicle)
-    if not _anti_aliased(p):
-        sampling = "point" if p["imu.sampling"] == "filtered" else p["imu.sampling"]
-        return VbiStepper(bridge, vehicle, road, time_step=p["solver.time_step"], substeps=p["solver.substeps"],
-                          gravity=p["gravity"], duration=p["simulation.duration"],
-                          sensor_sampling=sampling, traffic=traffic, **kwargs)
-    from .physics.sensor import AntiAliasedStepper
-
-    def inner(time_step: float, duration: float) -> VbiStepper:
-        return VbiStepper(bridge, vehicle, road, time_step=time_step, substeps=1, gravity=p["gravity"],
-                          duration=duration, sensor_sampling="point", traffic=traffic, **kwargs)
-
-    return AntiAliasedStepper(inner, time_step=p["solver.time_step"], substeps=p["solver.substeps"],
-                              n_samples=_pass_samples(p))
+    return VbiStepper(bridge, vehicle, road, time_step=p["solver.time_step"], substeps=p["solver.substeps"],
+                      gravity=p["gravity"], duration=p["simulation.duration"],
+                      sensor_sampling=p["imu.sampling"], traffic=traffic, **kwargs)

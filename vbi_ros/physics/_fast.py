@@ -44,7 +44,8 @@ except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
 
 __all__ = ["fast_available", "advance_steps", "record_samples", "sample_row", "StepperTables", "stepper_tables",
-           "sample_columns", "sbmv_upper", "unit_factor", "unit_solve", "unit_solve2"]
+           "SensorFilter", "no_filter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
+           "unit_solve2"]
 
 
 class StepperTables(NamedTuple):
@@ -382,10 +383,11 @@ def advance_steps(k_start, count, state, u, vel, acc, t):
     as a constant, any other as a run-time value).
     """
     _check(count, k_start, state, u, vel, acc, t)
-    _run(k_start, 1, count, state, u, vel, acc, np.empty(0, np.int64), np.empty(0), np.empty((1, 0)), False, t)
+    _run(k_start, 1, count, state, u, vel, acc, np.empty(0, np.int64), np.empty(0), np.empty((1, 0)), False, t,
+         _NO_FILTER)
 
 
-def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t):
+def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """``n_samples`` × ``substeps`` steps from ``k_start`` in one compiled call (the work
     arrays made once), a :func:`sample_row` into ``out[i]`` after sample i if ``record``.
 
@@ -394,25 +396,25 @@ def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out,
     chosen here, in Python, so that a run compiles only the class it uses."""
     ku = t.mass.shape[0] - 1
     run = _run_band3 if ku == 3 else _run_diagonal if ku == 0 else _run_band
-    run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t)
+    run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt)
 
 
 @_njit_contract
-def _run_band3(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t):
+def _run_band3(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for half-bandwidth 3 (the finite element bridge)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, 3)
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3)
 
 
 @_njit_contract
-def _run_diagonal(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t):
+def _run_diagonal(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for a diagonal bridge (the modal one)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, 0)
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0)
 
 
 @_njit_contract
-def _run_band(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t):
+def _run_band(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for any other half-bandwidth (a run-time value)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t,
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt,
              t.mass.shape[0] - 1)
 
 
@@ -556,7 +558,7 @@ def _woodbury(na, active, k1, y, sol, vbar, velocity_shift, c, cw, nq, ky, kw, c
 
 
 @_inline
-def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, ku):
+def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, ku):
     """The body of :func:`_run` for half-bandwidth ``ku``: the steps of
     :func:`advance_steps` (no array is made or sliced per step: in compiled code each
     new array view costs atomic reference counts, and a call that passes ``t`` one per
@@ -592,9 +594,11 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     # of the first step; each step's Newmark update then makes those of the next
     for i in range(n + 1):
         _predict(u, vel, acc, abar, vbar, xm, i, a0, a1, a2, a3, a4, a5, mass_shift)
+    filtering = filt.columns.shape[0] > 0
     k1 = k_start
     for sample in range(n_samples):
-        for _ in range(substeps):
+        row = out[sample] if record else out[0]
+        for sub in range(substeps):
             k1 += 1
             # rhs = [m_b](abar - mass_shift vbar) (+ damping_scale D vbar): the two dsbmv calls,
             # fused row by row (row j of the second only adds to row j of the first)
@@ -705,8 +709,13 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                         un -= cw[b] * sol[b + 1, i]
                     _newmark(u, vel, acc, i, un, a0, a1, a2, a3, a4, a5)
                     _predict(u, vel, acc, abar, vbar, xm, i, a0, a1, a2, a3, a4, a5, mass_shift)
-        if record:
-            _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, out[sample], t)
+            # the sample row: after the sample's last step, or after every step when its
+            # sensor columns go through the anti-alias filter at the integrator's rate
+            # (the row of the last step is the one kept)
+            if filtering or (record and sub == substeps - 1):
+                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t)
+                if filtering:
+                    _sosfilt_row(filt.sos, filt.state, filt.columns, row)
 
 
 @_inline
@@ -727,6 +736,48 @@ def _newmark(u, vel, acc, i, un, a0, a1, a2, a3, a4, a5):
     vel[i] = a1 * du - a4 * vel[i] - a5 * acc[i]
     acc[i] = acc_new
     u[i] = un
+
+
+# ------------------------------------------------------------------ sensor filter
+class SensorFilter(NamedTuple):
+    """The anti-alias low-pass the kernel applies to sensor columns of the sample row after
+    every internal step (``VbiStepper`` with ``sensor_sampling="filtered"``).
+
+    ``sos`` float64 (S, 6) second-order sections (b0, b1, b2, 1, a1, a2), as
+    ``scipy.signal.sosfilt`` takes them; ``state`` float64 (S, 2, C) their transposed
+    direct-form II state per filtered column (updated in place: the ``zi`` of ``sosfilt``
+    along axis 0 of a (steps, C) record); ``columns`` int64 (C,) the row entries filtered.
+    No columns: no filter (:func:`no_filter`)."""
+
+    sos: np.ndarray
+    state: np.ndarray
+    columns: np.ndarray
+
+
+def no_filter() -> SensorFilter:
+    """The :class:`SensorFilter` of point samples (nothing filtered)."""
+    return SensorFilter(np.zeros((1, 6)), np.zeros((1, 2, 0)), np.zeros(0, np.int64))
+
+
+@_inline
+def _sosfilt_row(sos, state, columns, row):
+    """One input sample of every filtered column through the sections, in place: the
+    recursion of ``scipy.signal.sosfilt`` (transposed direct form II), per section s
+    y = b0 x + z0, z0 = b1 x − a1 y + z1, z1 = b2 x − a2 y."""
+    for c in range(columns.shape[0]):
+        x = row[columns[c]]
+        for s in range(sos.shape[0]):
+            y = sos[s, 0] * x + state[s, 0, c]
+            state[s, 0, c] = sos[s, 1] * x - sos[s, 4] * y + state[s, 1, c]
+            state[s, 1, c] = sos[s, 2] * x - sos[s, 5] * y
+            x = y
+        row[columns[c]] = x
+
+
+@_njit_contract
+def sosfilt_row(sos, state, columns, row):
+    """:func:`_sosfilt_row` callable from Python (the numpy paths of ``VbiStepper``)."""
+    _sosfilt_row(sos, state, columns, row)
 
 
 # ------------------------------------------------------------------ glue
@@ -820,14 +871,25 @@ def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     row[base + 2] = ma
 
 
-def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, t):
+def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, t, filt=None):
     """``n_samples`` sensor periods of ``substeps`` steps each, recording after each one.
 
     Same arithmetic as ``VbiStepper.advance``: :func:`advance_steps` then
     :func:`sample_row` into row i of ``out`` (float64 (n_samples, :func:`sample_columns`)).
-    ``t`` is the :class:`StepperTables`.
+    ``t`` is the :class:`StepperTables`.  With a :class:`SensorFilter` ``filt`` the row is
+    formed after every internal step and its ``filt.columns`` pass through the filter
+    (state carried in ``filt.state``); row i holds the filtered values at the sample's
+    last step.
     """
     _check(n_samples * substeps, k_start, state, u, vel, acc, t)
     if out.shape[0] < n_samples or out.shape[1] != sample_columns(t.scan_dofs, t.scan_contacts):
         raise ValueError("record_samples: out must be (n_samples, sample_columns) or longer")
-    _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, True, t)
+    if filt is None:
+        filt = _NO_FILTER
+    elif filt.sos.shape[1] != 6 or filt.state.shape != (filt.sos.shape[0], 2, filt.columns.shape[0]) \
+            or (filt.columns.size and (filt.columns.min() < 0 or filt.columns.max() >= out.shape[1])):
+        raise ValueError("record_samples: sensor filter of inconsistent shapes")
+    _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, True, t, filt)
+
+
+_NO_FILTER = no_filter()

@@ -122,9 +122,12 @@ class ModalBridge:
 
     def _basis(self, x: np.ndarray):
         """ψ_i, ψ_i', ψ_i'' at positions x (m): arrays (len(x), basis)."""
+        from ._modal_fast import sine_multiples
+
         k = self._k
-        kx = np.outer(x, k)
-        sin, cos = np.sin(kx), np.cos(kx)
+        sin = np.empty((x.size, k.size))
+        cos = np.empty((x.size, k.size))
+        sine_multiples(np.ascontiguousarray(x, dtype=float) * (math.pi / self.length), sin, cos)   # sin(k_i x)
         if self._line is None:
             return sin, cos * k, -sin * k**2
         cuts = np.array([s[1] for s in self._segments[:-1]])

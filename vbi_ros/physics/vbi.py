@@ -91,9 +91,9 @@ class AxleSample:
     ``wheel_lift`` r̄ (m); ``axle_disp``/``axle_vel``/``axle_acc`` the axle's q_u, q̇_u and
     what its accelerometer reports (m, m/s, m/s²; kinematic, ``sensor_sampling``);
     ``contact_force`` f (N, compressive positive, includes the weight on the wheel);
-    ``contact_disp``/``contact_acc`` the wheel path u = {N}ᵀ{q_b} + r̄ and its instantaneous
-    ü (m, m/s²): the same as the axle's for a rigid wheel, the far end of the tyre for a
-    tyred one.
+    ``contact_disp``/``contact_acc`` the wheel path u = {N}ᵀ{q_b} + r̄ and its ü (m,
+    m/s²; ü sampled as the accelerometers, ``sensor_sampling``): the same as the axle's
+    for a rigid wheel, the far end of the tyre for a tyred one.
     """
 
     x_center: float
@@ -111,22 +111,24 @@ class AxleSample:
 class SensorSample:
     """State of the vehicle-bridge system at one sensor instant (SI, upward positive).
 
-    ``t`` s; ``x_center`` the vehicle's reference position (m): the wheel centre x_c of a
-    single-axle vehicle, the body centre of a two-axle one; ``x_contact`` contact point
-    x̄_c (m); ``wheel_lift`` r̄(x_c) (m); ``body_disp``/``axle_disp`` q_v/q_u (m, from the
-    static equilibrium on a flat rigid road; q_v of the body centre); ``body_acc``/
-    ``axle_acc`` what the accelerometers report (m/s², kinematic, no gravity): q̈_v/q̈_u at
-    the instant t with ``sensor_sampling="point"``, their mean over the sensor period
-    (t − Δt, t] with ``"average"``; ``body_vel``/``axle_vel`` q̇_v/q̇_u (m/s; for a rigid
-    wheel q̇_u = {N}ᵀ{q̇_b} + v{N′}ᵀ{q_b} + v r̄′, the time derivative of Eq. 22.5);
+    ``t`` s; ``x_center`` the vehicle's reference position (m): the wheel centre x_c of
+    a single-axle vehicle, the body centre of a two-axle one; ``x_contact`` contact
+    point x̄_c (m); ``wheel_lift`` r̄(x_c) (m); ``body_disp``/``axle_disp`` q_v/q_u (m,
+    from the static equilibrium on a flat rigid road; q_v of the body centre);
+    ``body_acc``/``axle_acc`` what the accelerometers report (m/s², kinematic, no
+    gravity): q̈_v/q̈_u at the instant t with ``sensor_sampling="point"``, through the
+    anti-alias filter with ``"filtered"``, their mean over the sensor period (t − Δt, t]
+    with ``"average"``; ``body_vel``/``axle_vel`` q̇_v/q̇_u (m/s; for a rigid wheel q̇_u
+    = {N}ᵀ{q̇_b} + v{N′}ᵀ{q_b} + v r̄′, the time derivative of Eq. 22.5);
     ``contact_force`` f_c (N, compressive positive, includes the weight, from the
-    instantaneous state); ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc`` midspan
-    w, ẇ, ẅ (m, m/s, m/s²); ``speed`` v (m/s); ``on_bridge`` whether a contact point of
-    the vehicle is on the bridge; ``contact_disp``/``contact_acc`` the wheel path u and ü
-    (:class:`AxleSample`).  For a two-axle vehicle the axle fields are the front axle's,
-    ``axles`` holds both (front, rear) and ``pitch`` θ (rad, about +y: positive nose down,
-    REP 103), ``pitch_rate`` θ̇ (rad/s; with ``"average"`` its mean over the period, as an
-    integrating gyro) and ``pitch_acc`` θ̈ (rad/s²) are set (0 for one axle).
+    instantaneous state); ``bridge_mid_disp``/``bridge_mid_vel``/``bridge_mid_acc``
+    midspan w, ẇ, ẅ (m, m/s, m/s²); ``speed`` v (m/s); ``on_bridge`` whether a contact
+    point of the vehicle is on the bridge; ``contact_disp``/``contact_acc`` the wheel
+    path u and ü (:class:`AxleSample`).  For a two-axle vehicle the axle fields are the
+    front axle's, ``axles`` holds both (front, rear) and ``pitch`` θ (rad, about +y:
+    positive nose down, REP 103), ``pitch_rate`` θ̇ (rad/s; filtered as the
+    accelerometers, with ``"average"`` its mean over the period, as an integrating gyro)
+    and ``pitch_acc`` θ̈ (rad/s²) are set (0 for one axle).
     """
 
     t: float
@@ -159,8 +161,9 @@ SAMPLE_FIELDS = tuple(f.name for f in fields(SensorSample) if f.name != "axles")
 AXLE_FIELDS = tuple(f.name for f in fields(AxleSample))
 #: samples integrated between two progress reports of :meth:`VbiStepper.run`
 PROGRESS_CHUNK = 65536
-#: what the accelerometers report: the instantaneous value, or the mean over the period
-SENSOR_SAMPLING = ("point", "average")
+#: what the accelerometers report: through the anti-alias filter, the instantaneous
+#: value, or the mean over the period (:class:`VbiStepper`)
+SENSOR_SAMPLING = ("filtered", "point", "average")
 
 
 def sample_from_columns(columns, i: int) -> SensorSample:
@@ -192,11 +195,16 @@ class VbiStepper:
     tyred axle moving with its wheel path (:meth:`reset`).
 
     ``sensor_sampling`` is what the accelerometers report at each sensor instant t:
-    ``"point"`` the instantaneous accelerations (the paper's Newmark output), or
-    ``"average"`` their mean over the preceding sensor period, Δq̇/Δt (an integrating
-    accelerometer: gain |sinc(fΔt)|, zero at every multiple of 1/Δt, so sub-step content
-    near those multiples no longer folds into the band below Nyquist; delay Δt/2).  The
-    sample at t = 0 is a point value either way.
+    ``"point"`` the instantaneous accelerations (the paper's Newmark output);
+    ``"filtered"`` the accelerations (and a two-axle body's gyro) through the sensor's
+    anti-alias low-pass (:func:`~vbi_ros.physics.sensor.anti_alias_sos`) run at the
+    integrator's rate, every internal step's value its input, its state set to steady
+    state for the first sample's values (the sensor had been running before t = 0); with
+    one sub-step it is the point value (nothing above the sensor's Nyquist frequency to
+    remove); or ``"average"`` their mean over the preceding sensor period, Δq̇/Δt (an
+    integrating accelerometer: gain |sinc(fΔt)|, zero at every multiple of 1/Δt; delay
+    Δt/2; the sample at t = 0 is a point value).  Positions, velocities, forces and the
+    bridge's midspan truth are instantaneous in every mode.
     """
 
     def __init__(self, bridge: BridgeModel, vehicle: Vehicle, road: RoadProfile, *, time_step: float = 1e-3,
@@ -259,6 +267,7 @@ class VbiStepper:
             raise np.linalg.LinAlgError("bridge mass matrix not positive definite")
         self._mid = bridge.interpolation(0.5 * bridge.length)
         self._vehicle_tables()
+        self._sensor_filter_design()
         self._road_input()
         self.reset()
 
@@ -301,6 +310,26 @@ class VbiStepper:
         self._coupling[:, :, 2] = np.diag(self._direct[:, 2])
         self.n_contacts, self.n_vehicle_dofs = r, m
         self._zs = np.zeros((3, m))          # (z, ż, z̈) of every vehicle DOF
+
+    def _sensor_filter_design(self) -> None:
+        """The anti-alias sections and the sample-row columns they filter (``filtered``
+        with sub-steps): every z̈ and each contact's ü of the scanning vehicle (the
+        ``*_acc`` sensor fields), and the body's pitch rate when it has one
+        (:func:`~vbi_ros.physics.sensor.sensor_fields`)."""
+        self._filter_sos = None
+        if self.sensor_sampling != "filtered" or self.substeps == 1:
+            return
+        from scipy import signal
+
+        from .sensor import anti_alias_sos
+
+        ms, rs = self.scan.n_dofs, self.scan.n_contacts
+        columns = list(range(2 * ms, 3 * ms)) + [3 * ms + 4 * j + 2 for j in range(rs)]
+        if "pitch" in self.scan.dofs:
+            columns.append(ms + self.scan.dofs.index("pitch"))
+        self._filter_sos = np.ascontiguousarray(anti_alias_sos(1.0 / self.time_step, self.substeps))
+        self._filter_zi_unit = signal.sosfilt_zi(self._filter_sos)
+        self._filter_columns = np.array(sorted(columns), dtype=np.int64)
 
     # ------------------------------------------------------------ road input
     def _road_input(self) -> None:
@@ -384,6 +413,7 @@ class VbiStepper:
         n = self.bridge.n_dof
         self.k = 0
         self._last_sensor: dict | None = None   # the last sample's velocities ("average")
+        self._filter = None                     # the anti-alias state, set by the first sample
         # one extra "ground" entry (index n) that stays 0: see _contact_tables
         self.u = np.zeros(n + 1)
         self.vel = np.zeros(n + 1)
@@ -631,24 +661,37 @@ class VbiStepper:
 
     def _rows(self, count: int) -> np.ndarray:
         """Advance ``count`` sensor periods (0: none, the current sample) and return the
-        sample row (:func:`._fast.sample_row`) after each, float64 (max(count, 1), columns)."""
-        from ._fast import record_samples, sample_columns, sample_row
+        sample row (:func:`._fast.sample_row`) after each, float64 (max(count, 1), columns);
+        ``filtered``: the sensor columns through the anti-alias filter, fed with the row
+        of every internal step (the compiled kernel does it inside its loop)."""
+        from ._fast import SensorFilter, record_samples, sample_columns, sample_row, sosfilt_row
 
         tables = self._tables()
         out = np.empty((max(count, 1), sample_columns(self.scan.n_dofs, self.scan.n_contacts)))
         mid = np.ascontiguousarray(self._mid[0], dtype=np.int64), np.ascontiguousarray(self._mid[1])
+        filt = self._filter
         if count == 0:
             sample_row(self.k, self._zs, self.u, self.vel, self.acc, *mid, out[0], tables)
+            if self._filter_sos is not None:
+                # steady state for the first sample's values, then that sample through it
+                state = self._filter_zi_unit[:, :, None] * out[0, self._filter_columns][None, None, :]
+                self._filter = SensorFilter(self._filter_sos, np.ascontiguousarray(state), self._filter_columns)
+                sosfilt_row(*self._filter, out[0])
             return out
         if self.method == "fast":
-            record_samples(self.k, count, self.substeps, self._zs, self.u, self.vel, self.acc, *mid, out, tables)
+            record_samples(self.k, count, self.substeps, self._zs, self.u, self.vel, self.acc, *mid, out, tables,
+                           filt)
             self.k += count * self.substeps
             return out
         step = self._step if self.method == "banded" else self._step_dense
         for i in range(count):
             for _ in range(self.substeps):
                 step()
-            sample_row(self.k, self._zs, self.u, self.vel, self.acc, *mid, out[i], tables)
+                if filt is not None:
+                    sample_row(self.k, self._zs, self.u, self.vel, self.acc, *mid, out[i], tables)
+                    sosfilt_row(*filt, out[i])
+            if filt is None:
+                sample_row(self.k, self._zs, self.u, self.vel, self.acc, *mid, out[i], tables)
         return out
 
     def _outputs(self, rows: np.ndarray, ks: np.ndarray) -> dict[str, np.ndarray]:
