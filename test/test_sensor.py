@@ -95,6 +95,15 @@ def test_streaming_and_whole_run_report_the_same_samples():
     assert rows.shape[0] == whole["t"].size == st.n_samples
     for i, name in enumerate(("t", "body_acc", "axle_acc", "body_disp")):
         np.testing.assert_allclose(rows[:, i], whole[name], rtol=0, atol=1e-12 * max(1.0, np.abs(whole[name]).max()))
+    # advance() integrates blocks ahead: mixed with run(max_samples) nothing is lost or repeated
+    st.reset()
+    mixed = [st.advance().body_acc for _ in range(3)]
+    mixed += list(st.run(max_samples=5)["body_acc"])
+    mixed += [st.advance().body_acc for _ in range(70)]
+    assert not st.finished
+    mixed += list(st.run()["body_acc"])
+    assert st.finished and st.advance() is None
+    np.testing.assert_array_equal(mixed, whole["body_acc"])
     one = stepper_from_params(_params("imu.sampling=filtered", "solver.substeps=1", "vehicle.speed=15.0")).run()
     point = stepper_from_params(_params("imu.sampling=point", "solver.substeps=1", "vehicle.speed=15.0")).run()
     np.testing.assert_array_equal(one["body_acc"], point["body_acc"])

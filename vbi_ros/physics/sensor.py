@@ -32,7 +32,7 @@ import functools
 import numpy as np
 from scipy import signal
 
-__all__ = ["anti_alias_sos", "group_delay", "accelerometer_fields", "sensor_fields",
+__all__ = ["anti_alias_sos", "anti_alias_steady_state", "group_delay", "accelerometer_fields", "sensor_fields",
            "PASSBAND_EDGE", "STOPBAND_EDGE", "PASSBAND_RIPPLE_DB", "STOPBAND_ATTENUATION_DB"]
 
 #: passband edge, in units of the sensor rate fs
@@ -48,16 +48,27 @@ STOPBAND_ATTENUATION_DB = 120.0
 def anti_alias_sos(sample_rate: float, substeps: int) -> np.ndarray:
     """Second-order sections of the anti-alias low-pass for a sensor at ``sample_rate``
     (Hz) fed at ``substeps``·``sample_rate`` (module docstring).  ``substeps`` >= 2.
-    A new array each call (the design, ~1.5 ms, is made once per rate)."""
+    A new array each call (the design, ~2 ms, is made once per rate and kept)."""
+    return _design(sample_rate, substeps)[0].copy()
+
+
+def anti_alias_steady_state(sample_rate: float, substeps: int) -> np.ndarray:
+    """The sections' state (sections, 2) after a unit input held forever
+    (``scipy.signal.sosfilt_zi`` of :func:`anti_alias_sos`); a new array each call."""
+    return _design(sample_rate, substeps)[1].copy()
+
+
+def _design(sample_rate: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
     if substeps < 2:
         raise ValueError("the anti-alias filter needs at least 2 sub-steps per sample")
-    return _design(float(sample_rate), int(substeps)).copy()
+    return _design_cached(float(sample_rate), int(substeps))
 
 
 @functools.lru_cache(maxsize=64)
-def _design(fs: float, substeps: int) -> np.ndarray:
-    return signal.iirdesign(PASSBAND_EDGE * fs, STOPBAND_EDGE * fs, PASSBAND_RIPPLE_DB, STOPBAND_ATTENUATION_DB,
-                            ftype="ellip", output="sos", fs=substeps * fs)
+def _design_cached(fs: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    sos = signal.iirdesign(PASSBAND_EDGE * fs, STOPBAND_EDGE * fs, PASSBAND_RIPPLE_DB, STOPBAND_ATTENUATION_DB,
+                           ftype="ellip", output="sos", fs=substeps * fs)
+    return sos, signal.sosfilt_zi(sos)
 
 
 def group_delay(sample_rate: float, substeps: int, frequency: float) -> float:

@@ -161,6 +161,8 @@ SAMPLE_FIELDS = tuple(f.name for f in fields(SensorSample) if f.name != "axles")
 AXLE_FIELDS = tuple(f.name for f in fields(AxleSample))
 #: samples integrated between two progress reports of :meth:`VbiStepper.run`
 PROGRESS_CHUNK = 65536
+#: samples :meth:`VbiStepper.advance` integrates at once
+STREAM_BLOCK = 64
 #: what the accelerometers report: through the anti-alias filter, the instantaneous
 #: value, or the mean over the period (:class:`VbiStepper`)
 SENSOR_SAMPLING = ("filtered", "point", "average")
@@ -177,6 +179,9 @@ def sample_from_columns(columns, i: int) -> SensorSample:
 
 
 def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
+    """The block-diagonal matrix of 2-D ``blocks`` (float64; the block itself when one)."""
+    if len(blocks) == 1:
+        return np.array(blocks[0], dtype=float, ndmin=2)
     return scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
 
 
@@ -319,16 +324,14 @@ class VbiStepper:
         self._filter_sos = None
         if self.sensor_sampling != "filtered" or self.substeps == 1:
             return
-        from scipy import signal
-
-        from .sensor import anti_alias_sos
+        from .sensor import anti_alias_sos, anti_alias_steady_state
 
         ms, rs = self.scan.n_dofs, self.scan.n_contacts
         columns = list(range(2 * ms, 3 * ms)) + [3 * ms + 4 * j + 2 for j in range(rs)]
         if "pitch" in self.scan.dofs:
             columns.append(ms + self.scan.dofs.index("pitch"))
         self._filter_sos = np.ascontiguousarray(anti_alias_sos(1.0 / self.time_step, self.substeps))
-        self._filter_zi_unit = signal.sosfilt_zi(self._filter_sos)
+        self._filter_zi_unit = anti_alias_steady_state(1.0 / self.time_step, self.substeps)
         self._filter_columns = np.array(sorted(columns), dtype=np.int64)
 
     # ------------------------------------------------------------ road input
@@ -414,6 +417,8 @@ class VbiStepper:
         self.k = 0
         self._last_sensor: dict | None = None   # the last sample's velocities ("average")
         self._filter = None                     # the anti-alias state, set by the first sample
+        self._block: dict[str, list] | None = None   # samples advance() integrated ahead
+        self._block_next = 0
         # one extra "ground" entry (index n) that stays 0: see _contact_tables
         self.u = np.zeros(n + 1)
         self.vel = np.zeros(n + 1)
@@ -477,7 +482,9 @@ class VbiStepper:
 
     @property
     def finished(self) -> bool:
-        return self.k >= self.n_steps and not self._sample_ready
+        """True when every sample of the pass has been returned."""
+        pending = self._block is not None and self._block_next < len(self._block["t"])
+        return self.k >= self.n_steps and not self._sample_ready and not pending
 
     # ------------------------------------------------------------ stepping
     def _step(self) -> None:
@@ -741,18 +748,24 @@ class VbiStepper:
             self._last_sensor = {key: float(series[-1]) for key, series in sensors.items()}
         return out
 
-    def _sample(self, rows: np.ndarray) -> SensorSample:
-        """The SensorSample of one sample row taken at the current step."""
-        return sample_from_columns(self._outputs(rows, np.array([self.k])), 0)
-
     def advance(self) -> SensorSample | None:
-        """Return the next sensor sample (the first call gives t = 0), None at the end."""
-        if self._sample_ready:
-            self._sample_ready = False
-            return self._sample(self._rows(0))
-        if self.k >= self.n_steps:
-            return None
-        return self._sample(self._rows(1))
+        """Return the next sensor sample (the first call gives t = 0), None at the end.
+
+        Integrates up to :data:`STREAM_BLOCK` samples at once when it runs out (the
+        per-sample cost of a node stays a few µs) and hands them out one per call: the
+        state (``k``, ``time``, ``z``, ``u`` ...) is that of the last sample integrated,
+        up to STREAM_BLOCK - 1 samples ahead of the one returned.  The values are those
+        of :meth:`run`."""
+        block = self._block
+        if block is None or self._block_next >= len(block["t"]):
+            cols = self.run(max_samples=STREAM_BLOCK)
+            if len(cols["t"]) == 0:
+                return None
+            self._block = block = {k: v.tolist() for k, v in cols.items()}
+            self._block_next = 0
+        i = self._block_next
+        self._block_next += 1
+        return sample_from_columns(block, i)
 
     def run(self, progress: Callable[[int], None] | None = None,
             max_samples: int | None = None) -> dict[str, np.ndarray]:
@@ -761,23 +774,40 @@ class VbiStepper:
         (:attr:`output_fields`).  ``progress(n)`` is called as samples are done (n new
         samples each call); the integration runs in chunks of :data:`PROGRESS_CHUNK`
         samples between reports."""
-        parts = []
+        head = self._take_block(max_samples)
+        if head is not None and max_samples is not None:
+            max_samples -= len(head["t"])
+        rows, ks = [], []
         if self._sample_ready and max_samples != 0:
             self._sample_ready = False
-            parts.append(self._outputs(self._rows(0), np.array([self.k])))
+            ks.append(np.array([self.k]))
+            rows.append(self._rows(0))
             if progress is not None:
                 progress(1)
         remaining = (self.n_steps - self.k) // self.substeps
         if max_samples is not None:
-            remaining = max(0, min(remaining, max_samples - len(parts)))
+            remaining = max(0, min(remaining, max_samples - len(rows)))
         for start in range(0, remaining, PROGRESS_CHUNK):
             count = min(PROGRESS_CHUNK, remaining - start)
-            k0 = self.k
-            rows = self._rows(count)
-            parts.append(self._outputs(rows, k0 + self.substeps * np.arange(1, count + 1)))
+            ks.append(self.k + self.substeps * np.arange(1, count + 1))
+            rows.append(self._rows(count))
             if progress is not None:
                 progress(count)
-        names = self.output_fields
-        if not parts:
-            return {name: np.zeros(0, dtype=bool if name == "on_bridge" else float) for name in names}
-        return {name: np.concatenate([p[name] for p in parts]) for name in names}
+        if not rows:
+            out = {name: np.zeros(0, dtype=bool if name == "on_bridge" else float) for name in self.output_fields}
+        else:
+            out = self._outputs(np.concatenate(rows) if len(rows) > 1 else rows[0], np.concatenate(ks))
+        if head is not None:
+            return {name: np.concatenate([head[name], out[name]]) for name in self.output_fields}
+        return {name: np.ascontiguousarray(out[name]) for name in self.output_fields}
+
+    def _take_block(self, most: int | None = None) -> dict[str, np.ndarray] | None:
+        """Up to ``most`` (all when None) of the samples :meth:`advance` integrated and has
+        not handed out, as arrays (handed out now); None when there are none."""
+        block, i = self._block, self._block_next
+        if block is None or i >= len(block["t"]):
+            return None
+        end = len(block["t"]) if most is None else min(len(block["t"]), i + most)
+        self._block_next = end
+        return {name: np.asarray(block[name][i:end], dtype=bool if name == "on_bridge" else float)
+                for name in self.output_fields}
