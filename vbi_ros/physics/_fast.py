@@ -712,8 +712,10 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # the sample row: after the sample's last step, or after every step when its
             # sensor columns go through the anti-alias filter at the integrator's rate
             # (the row of the last step is the one kept)
-            if filtering or (record and sub == substeps - 1):
-                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t)
+            last = sub == substeps - 1
+            if filtering or (record and last):
+                # before the last step only what the filter reads (z̈, ż, each contact's ü)
+                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t, last)
                 if filtering:
                     _sosfilt_row(filt.sos, filt.state, filt.columns, row)
 
@@ -816,18 +818,19 @@ def sample_columns(scan_dofs: int, scan_contacts: int) -> int:
 def sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     """The scanning vehicle's sensor quantities at internal step k into ``row``: see
     :func:`_sample_row`."""
-    _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t)
+    _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t, True)
 
 
 @_inline
-def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
+def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t, full):
     """The scanning vehicle's sensor quantities at internal step k into ``row``
     (:func:`sample_columns` entries): its DOFs' z, then ż, then z̈; per contact j the
     wheel-path displacement u_j = N·q + r̄, its velocity u̇_j = N·q̇ + v N'·q + v r̄' and
     acceleration ü_j = N·q̈ + 2v N'·q̇ + v² N''·q + v² r̄'' (the time derivatives of the
     path, dx̄_c/dt = v) and the contact force f_j = W_j + F_k z + F_c ż + Ψ_k u_j + Ψ_c u̇_j
     + Ψ_m ü_j; last the midspan w, ẇ, ẅ (``mid_dofs`` / ``mid_n``: its free DOFs and {N}).
-    Instantaneous values (the caller forms period means from velocities)."""
+    Instantaneous values (the caller forms period means from velocities).  Not ``full``:
+    only the entries the sensor filter reads (ż, z̈ and each contact's ü)."""
     ms = t.scan_dofs
     rs = t.scan_contacts
     dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
@@ -837,6 +840,15 @@ def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
         row[ms + i] = state[1, i]
         row[2 * ms + i] = state[2, i]
     base = 3 * ms
+    if not full:
+        for j in range(rs):
+            v = t.speed[j]
+            acc_u = 0.0
+            for i in range(width):
+                d = dofs[k, j, i]
+                acc_u += N[k, j, i] * acc[d] + 2 * v * N1[k, j, i] * vel[d] + v * v * N2[k, j, i] * u[d]
+            row[base + 4 * j + 2] = acc_u + v * v * t.lift_curvature[k, j]
+        return
     for j in range(rs):
         v = t.speed[j]
         disp = 0.0

@@ -187,7 +187,15 @@ class ModalBridge:
         """``(dofs, N, N1, N2)`` at positions x, each (len(x), modes): every mode, with
         positions off the bridge pointing at the ground index ``modes`` with zero weight
         (:class:`~vbi_ros.physics.bridge.BridgeModel`)."""
-        x = np.asarray(x, dtype=float)
+        x = np.ascontiguousarray(x, dtype=float)
+        if self._coefficients is None:       # undamaged: the sines, in one compiled pass
+            from ._modal_fast import sine_contact_shapes
+
+            shape = (x.size, self.n_dof)
+            dofs = np.empty(shape, dtype=np.int64)
+            N, N1, N2 = np.empty(shape), np.empty(shape), np.empty(shape)
+            sine_contact_shapes(x, float(self.length), dofs, N, N1, N2)
+            return dofs, N, N1, N2
         on = (x >= 0.0) & (x <= self.length)
         N, N1, N2 = self.shapes(np.where(on, x, 0.0))
         off = ~on

@@ -398,7 +398,8 @@ class VbiStepper:
         dofs, N, N1, N2 = b.contact_shapes(xbar.ravel())
         shape = (steps, r, dofs.shape[1])
         self._dofs, self._N, self._N1, self._N2 = (a.reshape(shape) for a in (dofs, N, N1, N2))
-        self._p = self._N + self.moment_offset[:, :, None] * self._N1
+        self._p = np.multiply(self._N1, self.moment_offset[:, :, None])
+        self._p += self._N
         self._on_bridge = (xbar >= 0.0) & (xbar <= b.length)
 
     # ------------------------------------------------------------ state
