@@ -20,7 +20,7 @@ v/l_e.  :func:`automatic_elements` chooses a mesh that puts it above a band of i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -147,15 +147,34 @@ def automatic_elements(length: float, speed: float, band: float, first_frequency
     return int(min(ACCURATE_ELEMENTS, max(comb, per_mode)))
 
 
-def _to_upper_banded(a: scipy.sparse.spmatrix, u: int) -> np.ndarray:
-    """Symmetric sparse matrix -> LAPACK upper banded storage ab[u + i - j, j] = a[i, j]."""
-    a = scipy.sparse.dia_matrix(a)
-    n = a.shape[0]
-    ab = np.zeros((u + 1, n))
-    for k in range(u + 1):
-        diag = a.diagonal(k)
-        ab[u - k, k:] = diag
-    return ab
+#: (row, column) within an element of the entries of its upper triangle
+_UPPER_ROWS, _UPPER_COLS = (np.array(a) for a in zip(*[(a, b) for a in range(4) for b in range(a, 4)]))
+
+
+def _assemble_upper_banded(elements: np.ndarray, dofs: np.ndarray, n: int) -> np.ndarray:
+    """Assemble element matrices into LAPACK upper banded storage ab[u + i - j, j] = A[i, j].
+
+    ``elements`` (ne, 4, 4) symmetric element matrices, ``dofs`` (ne, 4) the free index of
+    each element DOF (-1: constrained, dropped; increasing along the element), ``n`` the
+    number of free DOFs; u = BANDWIDTH.  The contributions of the (at most two) elements
+    meeting at a DOF are summed (np.bincount), as a sparse COO assembly sums duplicates.
+    """
+    rows = dofs[:, _UPPER_ROWS].ravel()
+    cols = dofs[:, _UPPER_COLS].ravel()
+    keep = (rows >= 0) & (cols >= 0)
+    flat = (BANDWIDTH + rows[keep] - cols[keep]) * n + cols[keep]
+    values = elements[:, _UPPER_ROWS, _UPPER_COLS].ravel()[keep]
+    return np.bincount(flat, weights=values, minlength=(BANDWIDTH + 1) * n).reshape(BANDWIDTH + 1, n)
+
+
+def _from_upper_banded(ab: np.ndarray) -> scipy.sparse.csr_matrix:
+    """The symmetric sparse matrix of upper banded storage ab[u + i - j, j] = A[i, j]."""
+    u = ab.shape[0] - 1
+    diagonals = [ab[u - k, k:] for k in range(u + 1)]
+    offsets = list(range(u + 1))
+    diagonals += diagonals[1:]
+    offsets += [-k for k in range(1, u + 1)]
+    return scipy.sparse.diags(diagonals, offsets, shape=(ab.shape[1],) * 2, format="csr")
 
 
 @dataclass
@@ -184,8 +203,6 @@ class Bridge:
     damping_ratio: float = 0.0
     damping_modes: tuple[int, int] = (1, 2)
     damage: tuple[DamageZone, ...] = ()
-    mass: scipy.sparse.csr_matrix = field(init=False, repr=False)
-    stiffness: scipy.sparse.csr_matrix = field(init=False, repr=False)
 
     model = "fe"
     bandwidth = BANDWIDTH
@@ -224,20 +241,17 @@ class Bridge:
         n_all = 2 * (ne + 1)
         # free-DOF numbering: support deflections (global DOFs 0 and 2*ne) removed
         constrained = np.array([0, 2 * ne])
-        free = np.setdiff1d(np.arange(n_all), constrained)
+        is_free = np.ones(n_all, dtype=bool)
+        is_free[constrained] = False
         self.free_index = -np.ones(n_all, dtype=np.int64)
-        self.free_index[free] = np.arange(free.size)
-        self.n_dof = free.size
+        self.n_dof = int(np.count_nonzero(is_free))
+        self.free_index[is_free] = np.arange(self.n_dof)
         g = 2 * np.arange(ne)[:, None] + np.arange(4)            # (ne, 4) global DOFs
-        rows = np.repeat(g, 4, axis=1).ravel()
-        cols = np.tile(g, (1, 4)).ravel()
-        shape = (n_all, n_all)
-        k_all = scipy.sparse.coo_matrix((ke.ravel(), (rows, cols)), shape=shape).tocsr()
-        m_all = scipy.sparse.coo_matrix((me.ravel(), (rows, cols)), shape=shape).tocsr()
-        self.stiffness = k_all[free][:, free].tocsr()
-        self.mass = m_all[free][:, free].tocsr()
-        self.mass_banded = _to_upper_banded(self.mass, BANDWIDTH)
-        self.stiffness_banded = _to_upper_banded(self.stiffness, BANDWIDTH)
+        # banded storage assembled directly (what the stepper uses); the sparse matrices
+        # are made from it on demand (mass, stiffness)
+        self.mass_banded = _assemble_upper_banded(me, self.free_index[g], self.n_dof)
+        self.stiffness_banded = _assemble_upper_banded(ke, self.free_index[g], self.n_dof)
+        self._sparse = {}
         self._omega = None
         self.rayleigh = (0.0, 0.0)
         if self.damping_ratio > 0.0:
@@ -249,6 +263,21 @@ class Bridge:
         # [c_b] = a_M [m_b] + a_K [k_b], no explicit part (BridgeModel)
         self.damping_mass_factor, self.damping_stiffness_factor = (float(c) for c in self.rayleigh)
         self.damping_banded = np.zeros_like(self.mass_banded)
+
+    # ------------------------------------------------------------------ matrices
+    @property
+    def mass(self) -> scipy.sparse.csr_matrix:
+        """Consistent mass matrix [m_b] of the free DOFs (kg, kg·m, kg·m²), sparse."""
+        if "mass" not in self._sparse:
+            self._sparse["mass"] = _from_upper_banded(self.mass_banded)
+        return self._sparse["mass"]
+
+    @property
+    def stiffness(self) -> scipy.sparse.csr_matrix:
+        """Stiffness matrix [k_b] of the free DOFs (N/m, N, N·m), sparse."""
+        if "stiffness" not in self._sparse:
+            self._sparse["stiffness"] = _from_upper_banded(self.stiffness_banded)
+        return self._sparse["stiffness"]
 
     # ------------------------------------------------------------------ modes
     @property
