@@ -42,39 +42,93 @@ NEWTON_ITERATIONS = 12
 #: grid points between two direct evaluations of e^{i(ω x + θ)} (rotations in between:
 #: the rounding of the rotated phasor grows by ~2 ulp per step, so <= ~60 ulp)
 HARMONIC_BLOCK = 32
+#: the even- and odd-order sums are padded to a multiple of this many (vector loops)
+_SUM_PADDING = 8
+
+
+@_njit
+def _harmonic_weights(amplitude, omega, i, order, even, odd):
+    """±a_i ω_i^k of harmonic i: ``even[k/2]`` for even k (the cosine's), ``odd[(k-1)/2]``
+    for odd k (the sine's); d^k/dx^k a cos(φ) = a ω^k (cos φ, -sin φ, -cos φ, sin φ)[k % 4]."""
+    w = amplitude[i]
+    for k in range(order + 1):
+        if k % 2 == 0:
+            even[k // 2] = w if k % 4 == 0 else -w
+        else:
+            odd[k // 2] = -w if k % 4 == 1 else w
+        w *= omega[i]
+
+
+@_njit
+def _phasor(omega, phase, i, x):
+    """(cos, sin) of ω_i x + θ_i."""
+    ph = omega[i] * x + phase[i]
+    return math.cos(ph), math.sin(ph)
 
 
 @_njit
 def harmonic_derivatives(amplitude, omega, phase, x0, spacing, count, out):
     """out[j, k] = d^k/dx^k Σ_i a_i cos(ω_i x + θ_i) at x_j = x0 + j·spacing, exactly.
 
-    d^k/dx^k a cos(ωx + θ) = a ω^k Re(i^k e^{i(ωx + θ)}).  The phasor e^{i(ω x_j + θ)}
-    is computed directly (cos, sin) at every HARMONIC_BLOCK-th point and by rotation
-    with e^{iω·spacing} in between.  ``out`` has shape (count, K+1); K = out.shape[1] - 1.
+    d^k/dx^k a cos(ωx + θ) = a ω^k Re(i^k e^{i(ωx + θ)}): ±a ω^k cos(ω x + θ) for even k,
+    ±a ω^k sin(ω x + θ) for odd k.  The phasor e^{i(ω x_j + θ)} is computed directly
+    (cos, sin) at every HARMONIC_BLOCK-th point and by rotation with e^{iω·spacing} in
+    between.  Each sum runs over the harmonics in order (i = 0, 1, ...); four harmonics
+    are added per pass over the grid, their phasors rotated side by side.
+    ``out`` has shape (count, K+1); K = out.shape[1] - 1.
     """
     order = out.shape[1] - 1
-    out[:, :] = 0.0
-    w_re = np.empty(order + 1)
-    w_im = np.empty(order + 1)
-    for i in range(omega.size):
-        om = omega[i]
-        w = amplitude[i]
-        for k in range(order + 1):
-            # i^k: 1, i, -1, -i; Re(i^k z) = (zr, -zi, -zr, zi)[k % 4]
-            r = k % 4
-            w_re[k] = w if r == 0 else (-w if r == 2 else 0.0)
-            w_im[k] = -w if r == 1 else (w if r == 3 else 0.0)
-            w *= om
-        rot_re = math.cos(om * spacing)
-        rot_im = math.sin(om * spacing)
+    n = omega.size
+    n_even = order // 2 + 1
+    n_odd = (order + 1) // 2
+    width_even = -(-n_even // _SUM_PADDING) * _SUM_PADDING
+    width_odd = max(1, -(-n_odd // _SUM_PADDING)) * _SUM_PADDING
+    even = np.zeros((count, width_even))      # the sums of even order k at column k/2
+    odd = np.zeros((count, width_odd))        # of odd order k at (k-1)/2
+    w_even = np.zeros((4, width_even))        # padding columns keep weight 0
+    w_odd = np.zeros((4, width_odd))
+    full = n - n % 4
+    for i in range(0, full, 4):
+        for h in range(4):
+            _harmonic_weights(amplitude, omega, i + h, order, w_even[h], w_odd[h])
+        c0, s0 = math.cos(omega[i] * spacing), math.sin(omega[i] * spacing)
+        c1, s1 = math.cos(omega[i + 1] * spacing), math.sin(omega[i + 1] * spacing)
+        c2, s2 = math.cos(omega[i + 2] * spacing), math.sin(omega[i + 2] * spacing)
+        c3, s3 = math.cos(omega[i + 3] * spacing), math.sin(omega[i + 3] * spacing)
         for j0 in range(0, count, HARMONIC_BLOCK):
-            ph = om * (x0 + j0 * spacing) + phase[i]
-            zr = math.cos(ph)
-            zi = math.sin(ph)
+            x = x0 + j0 * spacing
+            r0, q0 = _phasor(omega, phase, i, x)
+            r1, q1 = _phasor(omega, phase, i + 1, x)
+            r2, q2 = _phasor(omega, phase, i + 2, x)
+            r3, q3 = _phasor(omega, phase, i + 3, x)
             for j in range(j0, min(j0 + HARMONIC_BLOCK, count)):
-                for k in range(order + 1):      # contiguous in k: vectorised
-                    out[j, k] += w_re[k] * zr + w_im[k] * zi
-                zr, zi = zr * rot_re - zi * rot_im, zr * rot_im + zi * rot_re
+                # the four terms added one after the other (the order of a plain loop)
+                for k in range(width_even):
+                    even[j, k] = ((((even[j, k] + w_even[0, k] * r0) + w_even[1, k] * r1)
+                                   + w_even[2, k] * r2) + w_even[3, k] * r3)
+                for k in range(width_odd):
+                    odd[j, k] = ((((odd[j, k] + w_odd[0, k] * q0) + w_odd[1, k] * q1)
+                                  + w_odd[2, k] * q2) + w_odd[3, k] * q3)
+                r0, q0 = r0 * c0 - q0 * s0, r0 * s0 + q0 * c0
+                r1, q1 = r1 * c1 - q1 * s1, r1 * s1 + q1 * c1
+                r2, q2 = r2 * c2 - q2 * s2, r2 * s2 + q2 * c2
+                r3, q3 = r3 * c3 - q3 * s3, r3 * s3 + q3 * c3
+    for i in range(full, n):
+        _harmonic_weights(amplitude, omega, i, order, w_even[0], w_odd[0])
+        c0, s0 = math.cos(omega[i] * spacing), math.sin(omega[i] * spacing)
+        for j0 in range(0, count, HARMONIC_BLOCK):
+            r0, q0 = _phasor(omega, phase, i, x0 + j0 * spacing)
+            for j in range(j0, min(j0 + HARMONIC_BLOCK, count)):
+                for k in range(width_even):
+                    even[j, k] += w_even[0, k] * r0
+                for k in range(width_odd):
+                    odd[j, k] += w_odd[0, k] * q0
+                r0, q0 = r0 * c0 - q0 * s0, r0 * s0 + q0 * c0
+    for j in range(count):
+        for k in range(n_even):
+            out[j, 2 * k] = even[j, k]
+        for k in range(n_odd):
+            out[j, 2 * k + 1] = odd[j, k]
 
 
 @_njit
