@@ -19,7 +19,9 @@ iteration starts (to rounding).
   not converge is flagged for the (vectorised numpy) golden-section refinement.
 
 Compiled with ``numba.njit(cache=True)`` through :func:`._fast._njit` (plain Python, slow
-but the same arithmetic, when numba is missing).
+but the same arithmetic, when numba is missing); the concave envelope's Newton iteration
+with floating-point contraction (:func:`._fast._njit_contract`: fused multiply-adds halve
+the latency of its Horner chains).
 """
 from __future__ import annotations
 
@@ -27,10 +29,10 @@ import math
 
 import numpy as np
 
-from ._fast import _njit
+from ._fast import _njit, _njit_contract
 
 __all__ = ["harmonic_derivatives", "tile_values", "envelope_concave", "window_candidates",
-           "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS"]
+           "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS", "CONCAVE_STREAMS"]
 
 #: Newton stops once a step is below this fraction of the wheel radius; the next error is
 #: then ~ step²/R ~ 1e-20 R (quadratic convergence), far below the rounding of ξ.
@@ -318,9 +320,10 @@ def refine_newton(coef, first, spacing, xi, height, cand, left, right, xc, radiu
             ok[q, i] = good
 
 
-@_njit
+@_njit_contract
 def _poly012(coef, m, delta):
-    """p, p', p'' of tile m's polynomial at offset δ (three Horner chains in one loop)."""
+    """p, p', p'' of tile m's polynomial at offset δ (three Horner chains in one loop;
+    contracted to fused multiply-adds)."""
     top = coef.shape[1] - 1
     p0 = coef[m, top]
     p1 = top * coef[m, top]
@@ -334,6 +337,47 @@ def _poly012(coef, m, delta):
     p1 = p1 * delta + coef[m, 1]
     p0 = p0 * delta + coef[m, 0]
     return p0, p1, p2
+
+
+#: independent runs of positions that :func:`envelope_concave` advances in lockstep (each
+#: position's start waits on its predecessor's result; interleaved runs keep the CPU busy)
+CONCAVE_STREAMS = 4
+
+
+@_njit_contract
+def _concave_contact(coef, first, spacing, c, guess, radius, tol):
+    """(ξ, F(ξ) - R, converged) for the wheel centre at c: safeguarded Newton on F'(ξ) = 0
+    started at ξ = c + guess (:func:`envelope_concave`)."""
+    count = coef.shape[0]
+    radius2 = radius * radius
+    a = c - radius
+    b = c + radius
+    x = c + guess
+    for _ in range(100):
+        m = _nearest_tile(x, first, spacing, count)
+        p0, p1, p2 = _poly012(coef, m, x - (first + m) * spacing)
+        d = x - c
+        root2 = radius2 - d * d
+        root = math.sqrt(root2)
+        f1 = p1 - d / root
+        f2 = p2 - radius2 / (root2 * root)
+        if f1 > 0.0:
+            a = x
+        elif f1 < 0.0:
+            b = x
+        trial = x - f1 / f2 if f2 < 0.0 else 0.5 * (a + b)
+        step = trial - x
+        if abs(step) <= tol and f2 < 0.0:
+            # converged: F at x + s from the expansion at x
+            x = trial
+            d = x - c
+            f = (p0 + step * (p1 + 0.5 * step * p2)
+                 - d * d / (radius + math.sqrt(max(radius2 - d * d, 0.0))))
+            return x, f, True
+        if not (a < trial < b):    # bisection: Newton would leave the bracket
+            trial = 0.5 * (a + b)
+        x = trial
+    return x, 0.0, False
 
 
 @_njit
@@ -350,56 +394,40 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
     its bound of C) or |s| <= NEWTON_STEP_TOL·R.  F at the final point comes from the
     polynomial's Taylor expansion at the last iterate (exact to ~p''' s³).  ``ok`` is
     False where 100 iterations did not converge.
+
+    The positions are cut into CONCAVE_STREAMS consecutive runs advanced in lockstep,
+    each extrapolating from its own previous positions (independent work for the CPU to
+    overlap); a run's first positions start from a cruder guess (more iterations, the
+    same root to rounding).
     """
-    count = coef.shape[0]
-    radius2 = radius * radius
+    n = xc.size
     tol = max(NEWTON_STEP_TOL * radius, converge)
     limit = 0.999 * radius
-    x1 = x2 = x3 = 0.0
-    off1 = off2 = off3 = 0.0
-    for i in range(xc.size):
-        c = xc[i]
-        guess = 0.0
-        if i >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
-            guess = (off1 * (c - x2) * (c - x3) / ((x1 - x2) * (x1 - x3))
-                     + off2 * (c - x1) * (c - x3) / ((x2 - x1) * (x2 - x3))
-                     + off3 * (c - x1) * (c - x2) / ((x3 - x1) * (x3 - x2)))
-        elif i >= 1:
-            guess = off1
-        guess = min(max(guess, -limit), limit)
-        a = c - radius
-        b = c + radius
-        x = c + guess
-        converged = False
-        f = 0.0
-        for _ in range(100):
-            m = _nearest_tile(x, first, spacing, count)
-            p0, p1, p2 = _poly012(coef, m, x - (first + m) * spacing)
-            d = x - c
-            root2 = radius2 - d * d
-            root = math.sqrt(root2)
-            f1 = p1 - d / root
-            f2 = p2 - radius2 / (root2 * root)
-            if f1 > 0.0:
-                a = x
-            elif f1 < 0.0:
-                b = x
-            trial = x - f1 / f2 if f2 < 0.0 else 0.5 * (a + b)
-            step = trial - x
-            if abs(step) <= tol and f2 < 0.0:
-                # converged: F at x + s from the expansion at x
-                x = trial
-                d = x - c
-                f = (p0 + step * (p1 + 0.5 * step * p2)
-                     - d * d / (radius + math.sqrt(max(radius2 - d * d, 0.0))))
-                converged = True
-                break
-            if not (a < trial < b):    # bisection: Newton would leave the bracket
-                trial = 0.5 * (a + b)
-            x = trial
-        contact[i] = x
-        lift[i] = f
-        ok[i] = converged
-        x3, off3 = x2, off2
-        x2, off2 = x1, off1
-        x1, off1 = c, x - c
+    streams = CONCAVE_STREAMS if n >= 16 * CONCAVE_STREAMS else 1
+    run = -(-n // streams)
+    # per run: the last three positions and their contact offsets, newest first
+    hx = np.zeros((streams, 3))
+    hoff = np.zeros((streams, 3))
+    for t in range(run):
+        for s in range(streams):
+            i = s * run + t
+            if i >= n:
+                continue
+            c = xc[i]
+            x1, x2, x3 = hx[s, 0], hx[s, 1], hx[s, 2]
+            off1, off2, off3 = hoff[s, 0], hoff[s, 1], hoff[s, 2]
+            guess = 0.0
+            if t >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
+                guess = (off1 * (c - x2) * (c - x3) / ((x1 - x2) * (x1 - x3))
+                         + off2 * (c - x1) * (c - x3) / ((x2 - x1) * (x2 - x3))
+                         + off3 * (c - x1) * (c - x2) / ((x3 - x1) * (x3 - x2)))
+            elif t >= 1:
+                guess = off1
+            guess = min(max(guess, -limit), limit)
+            x, f, converged = _concave_contact(coef, first, spacing, c, guess, radius, tol)
+            contact[i] = x
+            lift[i] = f
+            ok[i] = converged
+            hx[s, 2], hoff[s, 2] = x2, off2
+            hx[s, 1], hoff[s, 1] = x1, off1
+            hx[s, 0], hoff[s, 0] = c, x - c
