@@ -378,9 +378,10 @@ def wheel_envelope(road: RoadProfile, x_center: np.ndarray, radius: float, *,
     g = min(radius / 300.0, 5e-4) if grid_spacing is None else float(grid_spacing)
     if not (math.isfinite(g) and 0 < g <= radius / 4):
         raise ValueError(f"grid_spacing must be in (0, R/4] = (0, {radius / 4:g}] m, got {g!r}")
-    flat = xc_all.ravel()
-    sort = np.argsort(flat, kind="stable")
-    xs = np.ascontiguousarray(flat[sort])
+    flat = np.ascontiguousarray(xc_all.ravel())
+    # a path comes in order: then no permutation (sort is None)
+    sort = None if np.all(flat[1:] >= flat[:-1]) else np.argsort(flat, kind="stable")
+    xs = flat if sort is None else flat[sort]
     lift_s = np.empty_like(xs)
     contact_s = np.empty_like(xs)
     mode = _mode(road, radius)
@@ -405,10 +406,13 @@ def wheel_envelope(road: RoadProfile, x_center: np.ndarray, radius: float, *,
         lift_s[start:stop], contact_s[start:stop] = result
         start = stop
 
-    lift = np.empty_like(xs)
-    contact = np.empty_like(xs)
-    lift[sort] = lift_s
-    contact[sort] = contact_s
+    if sort is None:
+        lift, contact = lift_s, contact_s
+    else:
+        lift = np.empty_like(xs)
+        contact = np.empty_like(xs)
+        lift[sort] = lift_s
+        contact[sort] = contact_s
     lift = lift.reshape(xc_all.shape)
     contact = contact.reshape(xc_all.shape)
     return WheelPath(xc_all.copy(), lift, contact, contact - xc_all)
@@ -428,9 +432,18 @@ def lift_derivatives(wheel_lift: np.ndarray, spacing: float) -> tuple[np.ndarray
         raise ValueError("wheel_lift must be 1-D with at least 4 samples")
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"spacing must be > 0, got {spacing!r}")
-    first = np.gradient(y, h, edge_order=2)
+    # in place, no temporaries (the path has tens of thousands of samples)
+    first = np.empty_like(y)
+    np.subtract(y[2:], y[:-2], out=first[1:-1])
+    first[1:-1] /= 2.0 * h
+    first[0] = -1.5 / h * y[0] + 2.0 / h * y[1] + -0.5 / h * y[2]
+    first[-1] = 0.5 / h * y[-3] + -2.0 / h * y[-2] + 1.5 / h * y[-1]
     second = np.empty_like(y)
-    second[1:-1] = (y[2:] - 2.0 * y[1:-1] + y[:-2]) / (h * h)
+    inner = second[1:-1]
+    np.multiply(y[1:-1], 2.0, out=inner)
+    np.subtract(y[2:], inner, out=inner)
+    inner += y[:-2]
+    inner /= h * h
     second[0] = (2.0 * y[0] - 5.0 * y[1] + 4.0 * y[2] - y[3]) / (h * h)
     second[-1] = (2.0 * y[-1] - 5.0 * y[-2] + 4.0 * y[-3] - y[-4]) / (h * h)
     return first, second
