@@ -339,15 +339,16 @@ def _poly012(coef, m, delta):
     return p0, p1, p2
 
 
-#: independent runs of positions that :func:`envelope_concave` advances in lockstep (each
-#: position's start waits on its predecessor's result; interleaved runs keep the CPU busy)
-CONCAVE_STREAMS = 4
+#: runs of consecutive positions that :func:`envelope_concave` advances side by side
+#: (each position's start waits on its predecessor's result; independent runs give the
+#: CPU independent work)
+CONCAVE_STREAMS = 8
 
 
 @_njit_contract
 def _concave_contact(coef, first, spacing, c, guess, radius, tol):
     """(ξ, F(ξ) - R, converged) for the wheel centre at c: safeguarded Newton on F'(ξ) = 0
-    started at ξ = c + guess (:func:`envelope_concave`)."""
+    started at ξ = c + guess, |guess| < R (:func:`envelope_concave`)."""
     count = coef.shape[0]
     radius2 = radius * radius
     a = c - radius
@@ -368,19 +369,22 @@ def _concave_contact(coef, first, spacing, c, guess, radius, tol):
         trial = x - f1 / f2 if f2 < 0.0 else 0.5 * (a + b)
         step = trial - x
         if abs(step) <= tol and f2 < 0.0:
-            # converged: F at x + s from the expansion at x
-            x = trial
-            d = x - c
-            f = (p0 + step * (p1 + 0.5 * step * p2)
-                 - d * d / (radius + math.sqrt(max(radius2 - d * d, 0.0))))
-            return x, f, True
+            return trial, _converged_lift(p0, p1, p2, step, trial - c, radius), True
         if not (a < trial < b):    # bisection: Newton would leave the bracket
             trial = 0.5 * (a + b)
         x = trial
     return x, 0.0, False
 
 
-@_njit
+@_njit_contract
+def _converged_lift(p0, p1, p2, step, d, radius):
+    """F(ξ) - R at the converged ξ = x + s, d = ξ - x_c: r from the expansion at the last
+    iterate x (p, p', p'' there), exact to ~p''' s³."""
+    return (p0 + step * (p1 + 0.5 * step * p2)
+            - d * d / (radius + math.sqrt(max(radius * radius - d * d, 0.0))))
+
+
+@_njit_contract
 def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, ok):
     """The wheel's contact where F(ξ) = r(ξ) + sqrt(R² - (ξ - x_c)²) is strictly concave.
 
@@ -395,39 +399,100 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
     polynomial's Taylor expansion at the last iterate (exact to ~p''' s³).  ``ok`` is
     False where 100 iterations did not converge.
 
-    The positions are cut into CONCAVE_STREAMS consecutive runs advanced in lockstep,
-    each extrapolating from its own previous positions (independent work for the CPU to
-    overlap); a run's first positions start from a cruder guess (more iterations, the
-    same root to rounding).
+    The positions are cut into CONCAVE_STREAMS runs of consecutive positions, each
+    extrapolating from its own previous positions; the runs advance side by side, their
+    first Newton step (usually the only one: the extrapolated start is that close) one
+    phase at a time over all runs, a position that needs more finishing alone
+    (:func:`_concave_contact`).  A run's first positions start from a cruder guess: more
+    iterations, the same root to rounding.
     """
     n = xc.size
+    count = coef.shape[0]
+    top = coef.shape[1] - 1
     tol = max(NEWTON_STEP_TOL * radius, converge)
     limit = 0.999 * radius
-    streams = CONCAVE_STREAMS if n >= 16 * CONCAVE_STREAMS else 1
-    run = -(-n // streams)
-    # per run: the last three positions and their contact offsets, newest first
-    hx = np.zeros((streams, 3))
-    hoff = np.zeros((streams, 3))
+    radius2 = radius * radius
+    lanes = CONCAVE_STREAMS if n >= 16 * CONCAVE_STREAMS else 1
+    run = -(-n // lanes)
+    # per run: the last three positions and their contact offsets (newest first), the
+    # current position, start point and tile, and that tile's coefficients scaled for
+    # p (c0), p' (c1 = k·c) and p'' (c2 = k(k-1)·c), lane-contiguous
+    hx = np.zeros((3, lanes))
+    hoff = np.zeros((3, lanes))
+    c = np.zeros(lanes)
+    x = np.zeros(lanes)
+    delta = np.zeros(lanes)
+    tile = np.full(lanes, -1, dtype=np.int64)
+    c0 = np.zeros((top + 1, lanes))
+    c1 = np.zeros((top + 1, lanes))
+    c2 = np.zeros((top + 1, lanes))
+    p0 = np.empty(lanes)
+    p1 = np.empty(lanes)
+    p2 = np.empty(lanes)
     for t in range(run):
-        for s in range(streams):
+        for s in range(lanes):
+            i = s * run + t
+            if i >= n:      # the last run is shorter: this lane idles on its last position
+                continue
+            ci = xc[i]
+            c[s] = ci
+            x1, x2, x3 = hx[0, s], hx[1, s], hx[2, s]
+            off1, off2, off3 = hoff[0, s], hoff[1, s], hoff[2, s]
+            guess = 0.0
+            if t >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
+                guess = (off1 * (ci - x2) * (ci - x3) / ((x1 - x2) * (x1 - x3))
+                         + off2 * (ci - x1) * (ci - x3) / ((x2 - x1) * (x2 - x3))
+                         + off3 * (ci - x1) * (ci - x2) / ((x3 - x1) * (x3 - x2)))
+            elif t >= 1:
+                guess = off1
+            x[s] = ci + min(max(guess, -limit), limit)
+        for s in range(lanes):
+            m = _nearest_tile(x[s], first, spacing, count)
+            if m != tile[s]:
+                tile[s] = m
+                for k in range(top + 1):
+                    ck = coef[m, k]
+                    c0[k, s] = ck
+                    c1[k, s] = k * ck
+                    c2[k, s] = k * (k - 1) * ck
+            delta[s] = x[s] - (first + m) * spacing
+        # p, p', p'' at every run's start point: _poly012's Horner chains, run by run
+        for s in range(lanes):
+            p0[s] = c0[top, s]
+            p1[s] = c1[top, s]
+            p2[s] = c2[top, s]
+        for k in range(top - 1, 1, -1):
+            for s in range(lanes):
+                p0[s] = p0[s] * delta[s] + c0[k, s]
+                p1[s] = p1[s] * delta[s] + c1[k, s]
+                p2[s] = p2[s] * delta[s] + c2[k, s]
+        for s in range(lanes):
+            p0[s] = p0[s] * delta[s] + c0[1, s]
+            p1[s] = p1[s] * delta[s] + c1[1, s]
+            p0[s] = p0[s] * delta[s] + c0[0, s]
+        for s in range(lanes):
             i = s * run + t
             if i >= n:
                 continue
-            c = xc[i]
-            x1, x2, x3 = hx[s, 0], hx[s, 1], hx[s, 2]
-            off1, off2, off3 = hoff[s, 0], hoff[s, 1], hoff[s, 2]
-            guess = 0.0
-            if t >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
-                guess = (off1 * (c - x2) * (c - x3) / ((x1 - x2) * (x1 - x3))
-                         + off2 * (c - x1) * (c - x3) / ((x2 - x1) * (x2 - x3))
-                         + off3 * (c - x1) * (c - x2) / ((x3 - x1) * (x3 - x2)))
-            elif t >= 1:
-                guess = off1
-            guess = min(max(guess, -limit), limit)
-            x, f, converged = _concave_contact(coef, first, spacing, c, guess, radius, tol)
-            contact[i] = x
+            ci = c[s]
+            xi = x[s]
+            # _concave_contact's first iteration (|x - c| < R: root2 > 0)
+            d = xi - ci
+            root2 = radius2 - d * d
+            root = math.sqrt(root2)
+            f1 = p1[s] - d / root
+            f2 = p2[s] - radius2 / (root2 * root)
+            trial = xi - f1 / f2
+            step = trial - xi
+            if f2 < 0.0 and abs(step) <= tol:
+                xi = trial
+                f = _converged_lift(p0[s], p1[s], p2[s], step, trial - ci, radius)
+                converged = True
+            else:
+                xi, f, converged = _concave_contact(coef, first, spacing, ci, xi - ci, radius, tol)
+            contact[i] = xi
             lift[i] = f
             ok[i] = converged
-            hx[s, 2], hoff[s, 2] = x2, off2
-            hx[s, 1], hoff[s, 1] = x1, off1
-            hx[s, 0], hoff[s, 0] = c, x - c
+            hx[2, s], hoff[2, s] = hx[1, s], hoff[1, s]
+            hx[1, s], hoff[1, s] = hx[0, s], hoff[0, s]
+            hx[0, s], hoff[0, s] = ci, xi - ci
