@@ -9,6 +9,7 @@ iteration starts (to rounding).
 * :func:`harmonic_derivatives` — the exact derivatives of a sum of cosines at the
   points of a uniform grid (the centres of the tiles of an ISO 8608 road);
 * :func:`tile_values` — d^q/dx^q of the nearest tile's polynomial at each x (Horner);
+  :func:`tile_derivatives` the orders 0..2 together;
 * :func:`envelope_concave` — the contact point where F(ξ) = r(ξ) + sqrt(R² - (ξ - x_c)²)
   is provably concave (one maximum): safeguarded Newton on F'(ξ) = 0, no search;
 * :func:`window_candidates` — otherwise, per wheel-centre position, the best two local
@@ -31,7 +32,7 @@ import numpy as np
 
 from ._fast import _njit, _njit_contract
 
-__all__ = ["harmonic_derivatives", "tile_values", "envelope_concave", "window_candidates",
+__all__ = ["harmonic_derivatives", "tile_values", "tile_derivatives", "envelope_concave", "window_candidates",
            "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS", "CONCAVE_STREAMS"]
 
 #: Newton stops once a step is below this fraction of the wheel radius; the next error is
@@ -180,6 +181,50 @@ def tile_values(coef, first, spacing, x, deriv, scale, out):
             for p in range(i, end):
                 out[p] = out[p] * delta[p] + ck
         i = end
+
+
+#: points whose Horner chains :func:`tile_derivatives` advances side by side
+_TILE_LANES = 8
+
+
+@_njit
+def tile_derivatives(coef, first, spacing, x, out):
+    """out[q, i] = r^(q)(x[i]), q = 0..Q (Q = out.shape[0] - 1 <= 2), from the polynomial
+    of the tile nearest x[i]: the Horner chains of :func:`tile_values` for the Q + 1
+    orders together (the same arithmetic), _TILE_LANES points side by side."""
+    count, width = coef.shape
+    top = width - 1
+    orders = out.shape[0]
+    n = x.size
+    lanes = _TILE_LANES
+    tile = np.empty(lanes, dtype=np.int64)
+    delta = np.empty(lanes)
+    p0 = np.empty(lanes)
+    p1 = np.empty(lanes)
+    p2 = np.empty(lanes)
+    for i0 in range(0, n, lanes):
+        w = min(lanes, n - i0)
+        for s in range(w):
+            m = _nearest_tile(x[i0 + s], first, spacing, count)
+            tile[s] = m
+            delta[s] = x[i0 + s] - (first + m) * spacing
+            p0[s] = coef[m, top]
+            p1[s] = top * coef[m, top]
+            p2[s] = (top * (top - 1)) * coef[m, top]
+        for k in range(top - 1, -1, -1):
+            for s in range(w):
+                ck = coef[tile[s], k]
+                p0[s] = p0[s] * delta[s] + ck
+                if k >= 1:
+                    p1[s] = p1[s] * delta[s] + k * ck
+                if k >= 2:
+                    p2[s] = p2[s] * delta[s] + (k * (k - 1)) * ck
+        for s in range(w):
+            out[0, i0 + s] = p0[s]
+            if orders > 1:
+                out[1, i0 + s] = p1[s] if top >= 1 else 0.0
+            if orders > 2:
+                out[2, i0 + s] = p2[s] if top >= 2 else 0.0
 
 
 @_njit

@@ -50,7 +50,8 @@ below 1e-15 m (slope 1e-13 m/m) wherever a polynomial is used.
 
   The better of the two refined candidates (and of the grid point itself) wins.
 
-For R = 0 the result is the point contact r̄ = r(x_c), x̄_c = x_c, Δx = 0 exactly.
+For R = 0 the result is the point contact r̄ = r(x_c), x̄_c = x_c, Δx = 0 exactly; on a
+flat road (:func:`~vbi_ros.physics.road.is_flat`) r̄ = 0, x̄_c = x_c.
 """
 from __future__ import annotations
 
@@ -59,7 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .road import RoadProfile, TaylorTiles
+from .road import RoadProfile, TaylorTiles, is_flat
 
 __all__ = ["WheelPath", "wheel_envelope", "lift_derivatives"]
 
@@ -378,6 +379,8 @@ def wheel_envelope(road: RoadProfile, x_center: np.ndarray, radius: float, *,
     g = min(radius / 300.0, 5e-4) if grid_spacing is None else float(grid_spacing)
     if not (math.isfinite(g) and 0 < g <= radius / 4):
         raise ValueError(f"grid_spacing must be in (0, R/4] = (0, {radius / 4:g}] m, got {g!r}")
+    if is_flat(road):      # r ≡ 0: F = sqrt(R² - d²) peaks at d = 0
+        return WheelPath(xc_all.copy(), np.zeros_like(xc_all), xc_all.copy(), np.zeros_like(xc_all))
     flat = np.ascontiguousarray(xc_all.ravel())
     # a path comes in order: then no permutation (sort is None)
     sort = None if np.all(flat[1:] >= flat[:-1]) else np.argsort(flat, kind="stable")

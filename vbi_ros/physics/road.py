@@ -38,6 +38,7 @@ __all__ = [
     "FileRoad",
     "TaylorTiles",
     "iso8608_psd",
+    "is_flat",
     "profile_derivatives",
 ]
 
@@ -240,6 +241,18 @@ class TaylorTiles:
         tile_values(self.coefficients, self.first, self.spacing, flat, deriv, scale, out)
         return out.reshape(x.shape)
 
+    def derivatives(self, x: Any, order: int) -> np.ndarray:
+        """r, r', ..., r^(order) (order <= 2) at x from the nearest tile, shape
+        (order + 1,) + x.shape: :meth:`evaluate` for each order, in one pass."""
+        from ._road_fast import tile_derivatives
+
+        x = _as_float_array(x)
+        if not 0 <= order <= 2:
+            raise ValueError(f"TaylorTiles.derivatives gives orders 0..2, got {order!r}")
+        out = np.empty((order + 1, x.size))
+        tile_derivatives(self.coefficients, self.first, self.spacing, np.ascontiguousarray(x.ravel()), out)
+        return out.reshape((order + 1,) + x.shape)
+
 
 def _tile_reach(bounds: list[float], order: int, tolerances: tuple[float, ...],
                 cap: float) -> float:
@@ -262,6 +275,13 @@ def _tile_reach(bounds: list[float], order: int, tolerances: tuple[float, ...],
     return reach
 
 
+def is_flat(road: Any) -> bool:
+    """True if the road declares sup|r| = 0 (:meth:`RoadProfile.derivative_bound`), i.e.
+    r ≡ 0: every derivative is zero and a wheel's lift too (e.g. :class:`SmoothRoad`)."""
+    bound = getattr(road, "derivative_bound", None)
+    return bound is not None and float(bound(0)) == 0.0
+
+
 #: error bounds of :func:`profile_derivatives` for r (m), r' (m/m), r'' (1/m)
 PROFILE_TOLERANCES = (1e-15, 1e-13, 1e-11)
 
@@ -273,9 +293,12 @@ def profile_derivatives(road: Any, x: Any, order: int = 2) -> np.ndarray:
     :class:`TaylorTiles` within :data:`PROFILE_TOLERANCES` (1e-15 m, 1e-13 m/m, 1e-11 1/m)
     of its exact values, at a small fraction of the cost of the harmonic sums at every
     point (when the points are dense: more than ~4 per tile, e.g. a wheel path); any
-    other road, and sparse points, through ``height``/``slope``/``curvature``.
+    other road, and sparse points, through ``height``/``slope``/``curvature``; a flat
+    road (:func:`is_flat`) gives zeros.
     """
     x = _as_float_array(x)
+    if is_flat(road):
+        return np.zeros((order + 1,) + x.shape)
     tiles = None
     if x.size > 64 and np.all(np.isfinite(x)):
         # a tile costs ~K+1 = 17 values of the sum, a point order+1: tiles only pay off
@@ -283,7 +306,7 @@ def profile_derivatives(road: Any, x: Any, order: int = 2) -> np.ndarray:
         tiles = TaylorTiles.build(road, float(x.min()), float(x.max()),
                                   PROFILE_TOLERANCES[:order + 1], max_count=x.size // 4)
     if tiles is not None:
-        return np.stack([tiles.evaluate(x, q) for q in range(order + 1)])
+        return tiles.derivatives(x, order)
     funcs = (road.height, road.slope, road.curvature)
     return np.stack([np.asarray(funcs[q](x), dtype=float) for q in range(order + 1)])
 
