@@ -50,26 +50,6 @@ _SUM_PADDING = 8
 
 
 @_njit
-def _harmonic_weights(amplitude, omega, i, order, even, odd):
-    """±a_i ω_i^k of harmonic i: ``even[k/2]`` for even k (the cosine's), ``odd[(k-1)/2]``
-    for odd k (the sine's); d^k/dx^k a cos(φ) = a ω^k (cos φ, -sin φ, -cos φ, sin φ)[k % 4]."""
-    w = amplitude[i]
-    for k in range(order + 1):
-        if k % 2 == 0:
-            even[k // 2] = w if k % 4 == 0 else -w
-        else:
-            odd[k // 2] = -w if k % 4 == 1 else w
-        w *= omega[i]
-
-
-@_njit
-def _phasor(omega, phase, i, x):
-    """(cos, sin) of ω_i x + θ_i."""
-    ph = omega[i] * x + phase[i]
-    return math.cos(ph), math.sin(ph)
-
-
-@_njit
 def harmonic_derivatives(amplitude, omega, phase, x0, spacing, count, out):
     """out[j, k] = d^k/dx^k Σ_i a_i cos(ω_i x + θ_i) at x_j = x0 + j·spacing, exactly.
 
@@ -86,47 +66,50 @@ def harmonic_derivatives(amplitude, omega, phase, x0, spacing, count, out):
     n_odd = (order + 1) // 2
     width_even = -(-n_even // _SUM_PADDING) * _SUM_PADDING
     width_odd = max(1, -(-n_odd // _SUM_PADDING)) * _SUM_PADDING
-    even = np.zeros((count, width_even))      # the sums of even order k at column k/2
-    odd = np.zeros((count, width_odd))        # of odd order k at (k-1)/2
-    w_even = np.zeros((4, width_even))        # padding columns keep weight 0
-    w_odd = np.zeros((4, width_odd))
-    full = n - n % 4
-    for i in range(0, full, 4):
-        for h in range(4):
-            _harmonic_weights(amplitude, omega, i + h, order, w_even[h], w_odd[h])
-        c0, s0 = math.cos(omega[i] * spacing), math.sin(omega[i] * spacing)
-        c1, s1 = math.cos(omega[i + 1] * spacing), math.sin(omega[i + 1] * spacing)
-        c2, s2 = math.cos(omega[i + 2] * spacing), math.sin(omega[i + 2] * spacing)
-        c3, s3 = math.cos(omega[i + 3] * spacing), math.sin(omega[i + 3] * spacing)
+    # ±a_i ω_i^k: the cosine's (even k, column k/2) and the sine's (odd k, (k-1)/2),
+    # d^k/dx^k a cos φ = a ω^k (cos φ, -sin φ, -cos φ, sin φ)[k % 4]; harmonics padded
+    # to groups of four with zero terms (v + 0·z = v), sums to vector width with zeros
+    groups = -(-n // 4)
+    w_even = np.zeros((4 * groups, width_even))
+    w_odd = np.zeros((4 * groups, width_odd))
+    rot = np.zeros((4 * groups, 2))
+    rot[:, 0] = 1.0
+    for i in range(n):
+        w = amplitude[i]
+        for k in range(order + 1):
+            if k % 2 == 0:
+                w_even[i, k // 2] = w if k % 4 == 0 else -w
+            else:
+                w_odd[i, k // 2] = -w if k % 4 == 1 else w
+            w *= omega[i]
+        rot[i, 0] = math.cos(omega[i] * spacing)
+        rot[i, 1] = math.sin(omega[i] * spacing)
+    z = np.zeros((4 * groups, 2))
+    even = np.zeros((count, width_even))
+    odd = np.zeros((count, width_odd))
+    for g in range(groups):
+        i = 4 * g
+        c0, s0, c1, s1 = rot[i, 0], rot[i, 1], rot[i + 1, 0], rot[i + 1, 1]
+        c2, s2, c3, s3 = rot[i + 2, 0], rot[i + 2, 1], rot[i + 3, 0], rot[i + 3, 1]
         for j0 in range(0, count, HARMONIC_BLOCK):
-            x = x0 + j0 * spacing
-            r0, q0 = _phasor(omega, phase, i, x)
-            r1, q1 = _phasor(omega, phase, i + 1, x)
-            r2, q2 = _phasor(omega, phase, i + 2, x)
-            r3, q3 = _phasor(omega, phase, i + 3, x)
+            for h in range(i, min(i + 4, n)):
+                ph = omega[h] * (x0 + j0 * spacing) + phase[h]
+                z[h, 0] = math.cos(ph)
+                z[h, 1] = math.sin(ph)
+            r0, q0, r1, q1 = z[i, 0], z[i, 1], z[i + 1, 0], z[i + 1, 1]
+            r2, q2, r3, q3 = z[i + 2, 0], z[i + 2, 1], z[i + 3, 0], z[i + 3, 1]
             for j in range(j0, min(j0 + HARMONIC_BLOCK, count)):
                 # the four terms added one after the other (the order of a plain loop)
                 for k in range(width_even):
-                    even[j, k] = ((((even[j, k] + w_even[0, k] * r0) + w_even[1, k] * r1)
-                                   + w_even[2, k] * r2) + w_even[3, k] * r3)
+                    even[j, k] = ((((even[j, k] + w_even[i, k] * r0) + w_even[i + 1, k] * r1)
+                                   + w_even[i + 2, k] * r2) + w_even[i + 3, k] * r3)
                 for k in range(width_odd):
-                    odd[j, k] = ((((odd[j, k] + w_odd[0, k] * q0) + w_odd[1, k] * q1)
-                                  + w_odd[2, k] * q2) + w_odd[3, k] * q3)
+                    odd[j, k] = ((((odd[j, k] + w_odd[i, k] * q0) + w_odd[i + 1, k] * q1)
+                                  + w_odd[i + 2, k] * q2) + w_odd[i + 3, k] * q3)
                 r0, q0 = r0 * c0 - q0 * s0, r0 * s0 + q0 * c0
                 r1, q1 = r1 * c1 - q1 * s1, r1 * s1 + q1 * c1
                 r2, q2 = r2 * c2 - q2 * s2, r2 * s2 + q2 * c2
                 r3, q3 = r3 * c3 - q3 * s3, r3 * s3 + q3 * c3
-    for i in range(full, n):
-        _harmonic_weights(amplitude, omega, i, order, w_even[0], w_odd[0])
-        c0, s0 = math.cos(omega[i] * spacing), math.sin(omega[i] * spacing)
-        for j0 in range(0, count, HARMONIC_BLOCK):
-            r0, q0 = _phasor(omega, phase, i, x0 + j0 * spacing)
-            for j in range(j0, min(j0 + HARMONIC_BLOCK, count)):
-                for k in range(width_even):
-                    even[j, k] += w_even[0, k] * r0
-                for k in range(width_odd):
-                    odd[j, k] += w_odd[0, k] * q0
-                r0, q0 = r0 * c0 - q0 * s0, r0 * s0 + q0 * c0
     for j in range(count):
         for k in range(n_even):
             out[j, 2 * k] = even[j, k]
@@ -459,28 +442,24 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
     radius2 = radius * radius
     lanes = CONCAVE_STREAMS if n >= 16 * CONCAVE_STREAMS else 1
     run = -(-n // lanes)
-    # per run: the last three positions and their contact offsets (newest first), the
-    # current position, start point and tile, and that tile's coefficients scaled for
-    # p (c0), p' (c1 = k·c) and p'' (c2 = k(k-1)·c), lane-contiguous
+    # per run: the last three positions and contact offsets (newest first); the start
+    # point, its tile and its offset from the tile's centre; that tile's coefficients
+    # scaled for p (c0), p' (c1 = k·c) and p'' (c2 = k(k-1)·c), lane by lane; p, p', p''
     hx = np.zeros((3, lanes))
     hoff = np.zeros((3, lanes))
-    c = np.zeros(lanes)
-    x = np.zeros(lanes)
+    start = np.zeros(lanes)
     delta = np.zeros(lanes)
     tile = np.full(lanes, -1, dtype=np.int64)
     c0 = np.zeros((top + 1, lanes))
     c1 = np.zeros((top + 1, lanes))
     c2 = np.zeros((top + 1, lanes))
-    p0 = np.empty(lanes)
-    p1 = np.empty(lanes)
-    p2 = np.empty(lanes)
+    p0 = np.zeros(lanes)
+    p1 = np.zeros(lanes)
+    p2 = np.zeros(lanes)
     for t in range(run):
         for s in range(lanes):
-            i = s * run + t
-            if i >= n:      # the last run is shorter: this lane idles on its last position
-                continue
+            i = min(s * run + t, n - 1)      # the last run is shorter: it redoes its last
             ci = xc[i]
-            c[s] = ci
             x1, x2, x3 = hx[0, s], hx[1, s], hx[2, s]
             off1, off2, off3 = hoff[0, s], hoff[1, s], hoff[2, s]
             guess = 0.0
@@ -490,9 +469,8 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
                          + off3 * (ci - x1) * (ci - x2) / ((x3 - x1) * (x3 - x2)))
             elif t >= 1:
                 guess = off1
-            x[s] = ci + min(max(guess, -limit), limit)
-        for s in range(lanes):
-            m = _nearest_tile(x[s], first, spacing, count)
+            xs = ci + min(max(guess, -limit), limit)
+            m = _nearest_tile(xs, first, spacing, count)
             if m != tile[s]:
                 tile[s] = m
                 for k in range(top + 1):
@@ -500,44 +478,43 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
                     c0[k, s] = ck
                     c1[k, s] = k * ck
                     c2[k, s] = k * (k - 1) * ck
-            delta[s] = x[s] - (first + m) * spacing
-        # p, p', p'' at every run's start point: _poly012's Horner chains, run by run
-        for s in range(lanes):
+            start[s] = xs
+            delta[s] = xs - (first + m) * spacing
             p0[s] = c0[top, s]
             p1[s] = c1[top, s]
             p2[s] = c2[top, s]
+        # _poly012's three Horner chains, every run's in turn
         for k in range(top - 1, 1, -1):
             for s in range(lanes):
                 p0[s] = p0[s] * delta[s] + c0[k, s]
                 p1[s] = p1[s] * delta[s] + c1[k, s]
                 p2[s] = p2[s] * delta[s] + c2[k, s]
         for s in range(lanes):
-            p0[s] = p0[s] * delta[s] + c0[1, s]
-            p1[s] = p1[s] * delta[s] + c1[1, s]
-            p0[s] = p0[s] * delta[s] + c0[0, s]
-        for s in range(lanes):
             i = s * run + t
             if i >= n:
                 continue
-            ci = c[s]
-            xi = x[s]
-            # _concave_contact's first iteration (|x - c| < R: root2 > 0)
-            d = xi - ci
+            ci = xc[i]
+            xs = start[s]
+            d = xs - ci
             root2 = radius2 - d * d
             root = math.sqrt(root2)
-            f1 = p1[s] - d / root
-            f2 = p2[s] - radius2 / (root2 * root)
-            trial = xi - f1 / f2
-            step = trial - xi
+            # the chains' last steps, then _concave_contact's first iteration (|xs - ci| < R)
+            q0 = (p0[s] * delta[s] + c0[1, s]) * delta[s] + c0[0, s]
+            q1 = p1[s] * delta[s] + c1[1, s]
+            q2 = p2[s]
+            f1 = q1 - d / root
+            f2 = q2 - radius2 / (root2 * root)
+            trial = xs - f1 / f2
+            step = trial - xs
             if f2 < 0.0 and abs(step) <= tol:
-                xi = trial
-                f = _converged_lift(p0[s], p1[s], p2[s], step, trial - ci, radius)
+                xs = trial
+                f = _converged_lift(q0, q1, q2, step, trial - ci, radius)
                 converged = True
             else:
-                xi, f, converged = _concave_contact(coef, first, spacing, ci, xi - ci, radius, tol)
-            contact[i] = xi
+                xs, f, converged = _concave_contact(coef, first, spacing, ci, xs - ci, radius, tol)
+            contact[i] = xs
             lift[i] = f
             ok[i] = converged
             hx[2, s], hoff[2, s] = hx[1, s], hoff[1, s]
             hx[1, s], hoff[1, s] = hx[0, s], hoff[0, s]
-            hx[0, s], hoff[0, s] = ci, xi - ci
+            hx[0, s], hoff[0, s] = ci, xs - ci
