@@ -444,7 +444,7 @@ class Iso8608Road(RoadProfile):
         bin_power = g0 * ISO8608_N0 ** 2 * (1.0 / edges[:-1] - 1.0 / edges[1:])  # m^2
         self.amplitudes = np.sqrt(2.0 * bin_power)                         # a_i, m
         self._omega = 2.0 * math.pi * self.wavenumbers                     # ω_i, rad/m
-        self._bounds: dict[int, float] = {}                                # derivative_bound
+        self._bounds = np.empty(0)                                         # derivative_bound
 
     @property
     def variance(self) -> float:
@@ -476,11 +476,13 @@ class Iso8608Road(RoadProfile):
         return self._harmonic_sum(x, 2)
 
     def derivative_bound(self, order: int) -> float:
-        """Σ a_i ω_i^order (>= |r^(order)| everywhere), m^(1-order); remembered per order."""
-        bound = self._bounds.get(order)
-        if bound is None:
-            bound = self._bounds[order] = float(np.sum(self.amplitudes * self._omega ** order))
-        return bound
+        """Σ a_i ω_i^order (>= |r^(order)| everywhere), m^(1-order).  Computed for the
+        orders 0..order (at least those of the Taylor tiles) at once, and remembered."""
+        order = int(order)
+        if order >= self._bounds.size:
+            orders = np.arange(max(order, _MAX_TILE_ORDER + 1) + 1, dtype=float)
+            self._bounds = np.sum(self.amplitudes * self._omega[None, :] ** orders[:, None], axis=1)
+        return float(self._bounds[order])
 
     def derivatives_on_grid(self, x0: float, spacing: float, count: int,
                             order: int) -> np.ndarray:
