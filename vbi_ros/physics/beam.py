@@ -170,11 +170,12 @@ def _assemble_upper_banded(elements: np.ndarray, dofs: np.ndarray, n: int) -> np
 def _from_upper_banded(ab: np.ndarray) -> scipy.sparse.csr_matrix:
     """The symmetric sparse matrix of upper banded storage ab[u + i - j, j] = A[i, j]."""
     u = ab.shape[0] - 1
-    diagonals = [ab[u - k, k:] for k in range(u + 1)]
-    offsets = list(range(u + 1))
+    n = ab.shape[1]
+    offsets = list(range(min(u, n - 1) + 1))      # a one-element beam has fewer diagonals
+    diagonals = [ab[u - k, k:] for k in offsets]
     diagonals += diagonals[1:]
-    offsets += [-k for k in range(1, u + 1)]
-    return scipy.sparse.diags(diagonals, offsets, shape=(ab.shape[1],) * 2, format="csr")
+    offsets += [-k for k in offsets[1:]]
+    return scipy.sparse.diags(diagonals, offsets, shape=(n, n), format="csr")
 
 
 @dataclass
