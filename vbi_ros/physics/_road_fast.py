@@ -9,6 +9,7 @@ iteration starts (to rounding).
 * :func:`harmonic_derivatives` — the exact derivatives of a sum of cosines at the
   points of a uniform grid (the centres of the tiles of an ISO 8608 road);
 * :func:`tile_values` — d^q/dx^q of the nearest tile's polynomial at each x (Horner);
+  :func:`tile_derivatives` the orders 0..2 together;
 * :func:`envelope_concave` — the contact point where F(ξ) = r(ξ) + sqrt(R² - (ξ - x_c)²)
   is provably concave (one maximum): safeguarded Newton on F'(ξ) = 0, no search;
 * :func:`window_candidates` — otherwise, per wheel-centre position, the best two local
@@ -19,7 +20,9 @@ iteration starts (to rounding).
   not converge is flagged for the (vectorised numpy) golden-section refinement.
 
 Compiled with ``numba.njit(cache=True)`` through :func:`._fast._njit` (plain Python, slow
-but the same arithmetic, when numba is missing).
+but the same arithmetic, when numba is missing); the concave envelope's Newton iteration
+with floating-point contraction (:func:`._fast._njit_contract`: fused multiply-adds halve
+the latency of its Horner chains).
 """
 from __future__ import annotations
 
@@ -27,10 +30,10 @@ import math
 
 import numpy as np
 
-from ._fast import _njit
+from ._fast import _njit, _njit_contract
 
-__all__ = ["harmonic_derivatives", "tile_values", "envelope_concave", "window_candidates",
-           "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS"]
+__all__ = ["harmonic_derivatives", "tile_values", "tile_derivatives", "envelope_concave", "window_candidates",
+           "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS", "CONCAVE_STREAMS"]
 
 #: Newton stops once a step is below this fraction of the wheel radius; the next error is
 #: then ~ step²/R ~ 1e-20 R (quadratic convergence), far below the rounding of ξ.
@@ -42,39 +45,76 @@ NEWTON_ITERATIONS = 12
 #: grid points between two direct evaluations of e^{i(ω x + θ)} (rotations in between:
 #: the rounding of the rotated phasor grows by ~2 ulp per step, so <= ~60 ulp)
 HARMONIC_BLOCK = 32
+#: the even- and odd-order sums are padded to a multiple of this many (vector loops)
+_SUM_PADDING = 8
 
 
 @_njit
 def harmonic_derivatives(amplitude, omega, phase, x0, spacing, count, out):
     """out[j, k] = d^k/dx^k Σ_i a_i cos(ω_i x + θ_i) at x_j = x0 + j·spacing, exactly.
 
-    d^k/dx^k a cos(ωx + θ) = a ω^k Re(i^k e^{i(ωx + θ)}).  The phasor e^{i(ω x_j + θ)}
-    is computed directly (cos, sin) at every HARMONIC_BLOCK-th point and by rotation
-    with e^{iω·spacing} in between.  ``out`` has shape (count, K+1); K = out.shape[1] - 1.
+    d^k/dx^k a cos(ωx + θ) = a ω^k Re(i^k e^{i(ωx + θ)}): ±a ω^k cos(ω x + θ) for even k,
+    ±a ω^k sin(ω x + θ) for odd k.  The phasor e^{i(ω x_j + θ)} is computed directly
+    (cos, sin) at every HARMONIC_BLOCK-th point and by rotation with e^{iω·spacing} in
+    between.  Each sum runs over the harmonics in order (i = 0, 1, ...); four harmonics
+    are added per pass over the grid, their phasors rotated side by side.
+    ``out`` has shape (count, K+1); K = out.shape[1] - 1.
     """
     order = out.shape[1] - 1
-    out[:, :] = 0.0
-    w_re = np.empty(order + 1)
-    w_im = np.empty(order + 1)
-    for i in range(omega.size):
-        om = omega[i]
+    n = omega.size
+    n_even = order // 2 + 1
+    n_odd = (order + 1) // 2
+    width_even = -(-n_even // _SUM_PADDING) * _SUM_PADDING
+    width_odd = max(1, -(-n_odd // _SUM_PADDING)) * _SUM_PADDING
+    # ±a_i ω_i^k: the cosine's (even k, column k/2) and the sine's (odd k, (k-1)/2),
+    # d^k/dx^k a cos φ = a ω^k (cos φ, -sin φ, -cos φ, sin φ)[k % 4]; harmonics padded
+    # to groups of four with zero terms (v + 0·z = v), sums to vector width with zeros
+    groups = -(-n // 4)
+    w_even = np.zeros((4 * groups, width_even))
+    w_odd = np.zeros((4 * groups, width_odd))
+    rot = np.zeros((4 * groups, 2))
+    rot[:, 0] = 1.0
+    for i in range(n):
         w = amplitude[i]
         for k in range(order + 1):
-            # i^k: 1, i, -1, -i; Re(i^k z) = (zr, -zi, -zr, zi)[k % 4]
-            r = k % 4
-            w_re[k] = w if r == 0 else (-w if r == 2 else 0.0)
-            w_im[k] = -w if r == 1 else (w if r == 3 else 0.0)
-            w *= om
-        rot_re = math.cos(om * spacing)
-        rot_im = math.sin(om * spacing)
+            if k % 2 == 0:
+                w_even[i, k // 2] = w if k % 4 == 0 else -w
+            else:
+                w_odd[i, k // 2] = -w if k % 4 == 1 else w
+            w *= omega[i]
+        rot[i, 0] = math.cos(omega[i] * spacing)
+        rot[i, 1] = math.sin(omega[i] * spacing)
+    z = np.zeros((4 * groups, 2))
+    even = np.zeros((count, width_even))
+    odd = np.zeros((count, width_odd))
+    for g in range(groups):
+        i = 4 * g
+        c0, s0, c1, s1 = rot[i, 0], rot[i, 1], rot[i + 1, 0], rot[i + 1, 1]
+        c2, s2, c3, s3 = rot[i + 2, 0], rot[i + 2, 1], rot[i + 3, 0], rot[i + 3, 1]
         for j0 in range(0, count, HARMONIC_BLOCK):
-            ph = om * (x0 + j0 * spacing) + phase[i]
-            zr = math.cos(ph)
-            zi = math.sin(ph)
+            for h in range(i, min(i + 4, n)):
+                ph = omega[h] * (x0 + j0 * spacing) + phase[h]
+                z[h, 0] = math.cos(ph)
+                z[h, 1] = math.sin(ph)
+            r0, q0, r1, q1 = z[i, 0], z[i, 1], z[i + 1, 0], z[i + 1, 1]
+            r2, q2, r3, q3 = z[i + 2, 0], z[i + 2, 1], z[i + 3, 0], z[i + 3, 1]
             for j in range(j0, min(j0 + HARMONIC_BLOCK, count)):
-                for k in range(order + 1):      # contiguous in k: vectorised
-                    out[j, k] += w_re[k] * zr + w_im[k] * zi
-                zr, zi = zr * rot_re - zi * rot_im, zr * rot_im + zi * rot_re
+                # the four terms added one after the other (the order of a plain loop)
+                for k in range(width_even):
+                    even[j, k] = ((((even[j, k] + w_even[i, k] * r0) + w_even[i + 1, k] * r1)
+                                   + w_even[i + 2, k] * r2) + w_even[i + 3, k] * r3)
+                for k in range(width_odd):
+                    odd[j, k] = ((((odd[j, k] + w_odd[i, k] * q0) + w_odd[i + 1, k] * q1)
+                                  + w_odd[i + 2, k] * q2) + w_odd[i + 3, k] * q3)
+                r0, q0 = r0 * c0 - q0 * s0, r0 * s0 + q0 * c0
+                r1, q1 = r1 * c1 - q1 * s1, r1 * s1 + q1 * c1
+                r2, q2 = r2 * c2 - q2 * s2, r2 * s2 + q2 * c2
+                r3, q3 = r3 * c3 - q3 * s3, r3 * s3 + q3 * c3
+    for j in range(count):
+        for k in range(n_even):
+            out[j, 2 * k] = even[j, k]
+        for k in range(n_odd):
+            out[j, 2 * k + 1] = odd[j, k]
 
 
 @_njit
@@ -124,6 +164,50 @@ def tile_values(coef, first, spacing, x, deriv, scale, out):
             for p in range(i, end):
                 out[p] = out[p] * delta[p] + ck
         i = end
+
+
+#: points whose Horner chains :func:`tile_derivatives` advances side by side
+_TILE_LANES = 8
+
+
+@_njit
+def tile_derivatives(coef, first, spacing, x, out):
+    """out[q, i] = r^(q)(x[i]), q = 0..Q (Q = out.shape[0] - 1 <= 2), from the polynomial
+    of the tile nearest x[i]: the Horner chains of :func:`tile_values` for the Q + 1
+    orders together (the same arithmetic), _TILE_LANES points side by side."""
+    count, width = coef.shape
+    top = width - 1
+    orders = out.shape[0]
+    n = x.size
+    lanes = _TILE_LANES
+    tile = np.empty(lanes, dtype=np.int64)
+    delta = np.empty(lanes)
+    p0 = np.empty(lanes)
+    p1 = np.empty(lanes)
+    p2 = np.empty(lanes)
+    for i0 in range(0, n, lanes):
+        w = min(lanes, n - i0)
+        for s in range(w):
+            m = _nearest_tile(x[i0 + s], first, spacing, count)
+            tile[s] = m
+            delta[s] = x[i0 + s] - (first + m) * spacing
+            p0[s] = coef[m, top]
+            p1[s] = top * coef[m, top]
+            p2[s] = (top * (top - 1)) * coef[m, top]
+        for k in range(top - 1, -1, -1):
+            for s in range(w):
+                ck = coef[tile[s], k]
+                p0[s] = p0[s] * delta[s] + ck
+                if k >= 1:
+                    p1[s] = p1[s] * delta[s] + k * ck
+                if k >= 2:
+                    p2[s] = p2[s] * delta[s] + (k * (k - 1)) * ck
+        for s in range(w):
+            out[0, i0 + s] = p0[s]
+            if orders > 1:
+                out[1, i0 + s] = p1[s] if top >= 1 else 0.0
+            if orders > 2:
+                out[2, i0 + s] = p2[s] if top >= 2 else 0.0
 
 
 @_njit
@@ -264,9 +348,10 @@ def refine_newton(coef, first, spacing, xi, height, cand, left, right, xc, radiu
             ok[q, i] = good
 
 
-@_njit
+@_njit_contract
 def _poly012(coef, m, delta):
-    """p, p', p'' of tile m's polynomial at offset δ (three Horner chains in one loop)."""
+    """p, p', p'' of tile m's polynomial at offset δ (three Horner chains in one loop;
+    contracted to fused multiply-adds)."""
     top = coef.shape[1] - 1
     p0 = coef[m, top]
     p1 = top * coef[m, top]
@@ -282,7 +367,52 @@ def _poly012(coef, m, delta):
     return p0, p1, p2
 
 
-@_njit
+#: runs of consecutive positions that :func:`envelope_concave` advances side by side
+#: (each position's start waits on its predecessor's result; independent runs give the
+#: CPU independent work)
+CONCAVE_STREAMS = 8
+
+
+@_njit_contract
+def _concave_contact(coef, first, spacing, c, guess, radius, tol):
+    """(ξ, F(ξ) - R, converged) for the wheel centre at c: safeguarded Newton on F'(ξ) = 0
+    started at ξ = c + guess, |guess| < R (:func:`envelope_concave`)."""
+    count = coef.shape[0]
+    radius2 = radius * radius
+    a = c - radius
+    b = c + radius
+    x = c + guess
+    for _ in range(100):
+        m = _nearest_tile(x, first, spacing, count)
+        p0, p1, p2 = _poly012(coef, m, x - (first + m) * spacing)
+        d = x - c
+        root2 = radius2 - d * d
+        root = math.sqrt(root2)
+        f1 = p1 - d / root
+        f2 = p2 - radius2 / (root2 * root)
+        if f1 > 0.0:
+            a = x
+        elif f1 < 0.0:
+            b = x
+        trial = x - f1 / f2 if f2 < 0.0 else 0.5 * (a + b)
+        step = trial - x
+        if abs(step) <= tol and f2 < 0.0:
+            return trial, _converged_lift(p0, p1, p2, step, trial - c, radius), True
+        if not (a < trial < b):    # bisection: Newton would leave the bracket
+            trial = 0.5 * (a + b)
+        x = trial
+    return x, 0.0, False
+
+
+@_njit_contract
+def _converged_lift(p0, p1, p2, step, d, radius):
+    """F(ξ) - R at the converged ξ = x + s, d = ξ - x_c: r from the expansion at the last
+    iterate x (p, p', p'' there), exact to ~p''' s³."""
+    return (p0 + step * (p1 + 0.5 * step * p2)
+            - d * d / (radius + math.sqrt(max(radius * radius - d * d, 0.0))))
+
+
+@_njit_contract
 def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, ok):
     """The wheel's contact where F(ξ) = r(ξ) + sqrt(R² - (ξ - x_c)²) is strictly concave.
 
@@ -296,56 +426,95 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
     its bound of C) or |s| <= NEWTON_STEP_TOL·R.  F at the final point comes from the
     polynomial's Taylor expansion at the last iterate (exact to ~p''' s³).  ``ok`` is
     False where 100 iterations did not converge.
+
+    The positions are cut into CONCAVE_STREAMS runs of consecutive positions, each
+    extrapolating from its own previous positions; the runs advance side by side, their
+    first Newton step (usually the only one: the extrapolated start is that close) one
+    phase at a time over all runs, a position that needs more finishing alone
+    (:func:`_concave_contact`).  A run's first positions start from a cruder guess: more
+    iterations, the same root to rounding.
     """
+    n = xc.size
     count = coef.shape[0]
-    radius2 = radius * radius
+    top = coef.shape[1] - 1
     tol = max(NEWTON_STEP_TOL * radius, converge)
     limit = 0.999 * radius
-    x1 = x2 = x3 = 0.0
-    off1 = off2 = off3 = 0.0
-    for i in range(xc.size):
-        c = xc[i]
-        guess = 0.0
-        if i >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
-            guess = (off1 * (c - x2) * (c - x3) / ((x1 - x2) * (x1 - x3))
-                     + off2 * (c - x1) * (c - x3) / ((x2 - x1) * (x2 - x3))
-                     + off3 * (c - x1) * (c - x2) / ((x3 - x1) * (x3 - x2)))
-        elif i >= 1:
-            guess = off1
-        guess = min(max(guess, -limit), limit)
-        a = c - radius
-        b = c + radius
-        x = c + guess
-        converged = False
-        f = 0.0
-        for _ in range(100):
-            m = _nearest_tile(x, first, spacing, count)
-            p0, p1, p2 = _poly012(coef, m, x - (first + m) * spacing)
-            d = x - c
+    radius2 = radius * radius
+    lanes = CONCAVE_STREAMS if n >= 16 * CONCAVE_STREAMS else 1
+    run = -(-n // lanes)
+    # per run: the last three positions and contact offsets (newest first); the start
+    # point, its tile and its offset from the tile's centre; that tile's coefficients
+    # scaled for p (c0), p' (c1 = k·c) and p'' (c2 = k(k-1)·c), lane by lane; p, p', p''
+    hx = np.zeros((3, lanes))
+    hoff = np.zeros((3, lanes))
+    start = np.zeros(lanes)
+    delta = np.zeros(lanes)
+    tile = np.full(lanes, -1, dtype=np.int64)
+    c0 = np.zeros((top + 1, lanes))
+    c1 = np.zeros((top + 1, lanes))
+    c2 = np.zeros((top + 1, lanes))
+    p0 = np.zeros(lanes)
+    p1 = np.zeros(lanes)
+    p2 = np.zeros(lanes)
+    for t in range(run):
+        for s in range(lanes):
+            i = min(s * run + t, n - 1)      # the last run is shorter: it redoes its last
+            ci = xc[i]
+            x1, x2, x3 = hx[0, s], hx[1, s], hx[2, s]
+            off1, off2, off3 = hoff[0, s], hoff[1, s], hoff[2, s]
+            guess = 0.0
+            if t >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
+                guess = (off1 * (ci - x2) * (ci - x3) / ((x1 - x2) * (x1 - x3))
+                         + off2 * (ci - x1) * (ci - x3) / ((x2 - x1) * (x2 - x3))
+                         + off3 * (ci - x1) * (ci - x2) / ((x3 - x1) * (x3 - x2)))
+            elif t >= 1:
+                guess = off1
+            xs = ci + min(max(guess, -limit), limit)
+            m = _nearest_tile(xs, first, spacing, count)
+            if m != tile[s]:
+                tile[s] = m
+                for k in range(top + 1):
+                    ck = coef[m, k]
+                    c0[k, s] = ck
+                    c1[k, s] = k * ck
+                    c2[k, s] = k * (k - 1) * ck
+            start[s] = xs
+            delta[s] = xs - (first + m) * spacing
+            p0[s] = c0[top, s]
+            p1[s] = c1[top, s]
+            p2[s] = c2[top, s]
+        # _poly012's three Horner chains, every run's in turn
+        for k in range(top - 1, 1, -1):
+            for s in range(lanes):
+                p0[s] = p0[s] * delta[s] + c0[k, s]
+                p1[s] = p1[s] * delta[s] + c1[k, s]
+                p2[s] = p2[s] * delta[s] + c2[k, s]
+        for s in range(lanes):
+            i = s * run + t
+            if i >= n:
+                continue
+            ci = xc[i]
+            xs = start[s]
+            d = xs - ci
             root2 = radius2 - d * d
             root = math.sqrt(root2)
-            f1 = p1 - d / root
-            f2 = p2 - radius2 / (root2 * root)
-            if f1 > 0.0:
-                a = x
-            elif f1 < 0.0:
-                b = x
-            trial = x - f1 / f2 if f2 < 0.0 else 0.5 * (a + b)
-            step = trial - x
-            if abs(step) <= tol and f2 < 0.0:
-                # converged: F at x + s from the expansion at x
-                x = trial
-                d = x - c
-                f = (p0 + step * (p1 + 0.5 * step * p2)
-                     - d * d / (radius + math.sqrt(max(radius2 - d * d, 0.0))))
+            # the chains' last steps, then _concave_contact's first iteration (|xs - ci| < R)
+            q0 = (p0[s] * delta[s] + c0[1, s]) * delta[s] + c0[0, s]
+            q1 = p1[s] * delta[s] + c1[1, s]
+            q2 = p2[s]
+            f1 = q1 - d / root
+            f2 = q2 - radius2 / (root2 * root)
+            trial = xs - f1 / f2
+            step = trial - xs
+            if f2 < 0.0 and abs(step) <= tol:
+                xs = trial
+                f = _converged_lift(q0, q1, q2, step, trial - ci, radius)
                 converged = True
-                break
-            if not (a < trial < b):    # bisection: Newton would leave the bracket
-                trial = 0.5 * (a + b)
-            x = trial
-        contact[i] = x
-        lift[i] = f
-        ok[i] = converged
-        x3, off3 = x2, off2
-        x2, off2 = x1, off1
-        x1, off1 = c, x - c
+            else:
+                xs, f, converged = _concave_contact(coef, first, spacing, ci, xs - ci, radius, tol)
+            contact[i] = xs
+            lift[i] = f
+            ok[i] = converged
+            hx[2, s], hoff[2, s] = hx[1, s], hoff[1, s]
+            hx[1, s], hoff[1, s] = hx[0, s], hoff[0, s]
+            hx[0, s], hoff[0, s] = ci, xs - ci

@@ -38,6 +38,7 @@ __all__ = [
     "FileRoad",
     "TaylorTiles",
     "iso8608_psd",
+    "is_flat",
     "profile_derivatives",
 ]
 
@@ -240,6 +241,18 @@ class TaylorTiles:
         tile_values(self.coefficients, self.first, self.spacing, flat, deriv, scale, out)
         return out.reshape(x.shape)
 
+    def derivatives(self, x: Any, order: int) -> np.ndarray:
+        """r, r', ..., r^(order) (order <= 2) at x from the nearest tile, shape
+        (order + 1,) + x.shape: :meth:`evaluate` for each order, in one pass."""
+        from ._road_fast import tile_derivatives
+
+        x = _as_float_array(x)
+        if not 0 <= order <= 2:
+            raise ValueError(f"TaylorTiles.derivatives gives orders 0..2, got {order!r}")
+        out = np.empty((order + 1, x.size))
+        tile_derivatives(self.coefficients, self.first, self.spacing, np.ascontiguousarray(x.ravel()), out)
+        return out.reshape((order + 1,) + x.shape)
+
 
 def _tile_reach(bounds: list[float], order: int, tolerances: tuple[float, ...],
                 cap: float) -> float:
@@ -262,6 +275,13 @@ def _tile_reach(bounds: list[float], order: int, tolerances: tuple[float, ...],
     return reach
 
 
+def is_flat(road: Any) -> bool:
+    """True if the road declares sup|r| = 0 (:meth:`RoadProfile.derivative_bound`), i.e.
+    r ≡ 0: every derivative is zero and a wheel's lift too (e.g. :class:`SmoothRoad`)."""
+    bound = getattr(road, "derivative_bound", None)
+    return bound is not None and float(bound(0)) == 0.0
+
+
 #: error bounds of :func:`profile_derivatives` for r (m), r' (m/m), r'' (1/m)
 PROFILE_TOLERANCES = (1e-15, 1e-13, 1e-11)
 
@@ -273,9 +293,12 @@ def profile_derivatives(road: Any, x: Any, order: int = 2) -> np.ndarray:
     :class:`TaylorTiles` within :data:`PROFILE_TOLERANCES` (1e-15 m, 1e-13 m/m, 1e-11 1/m)
     of its exact values, at a small fraction of the cost of the harmonic sums at every
     point (when the points are dense: more than ~4 per tile, e.g. a wheel path); any
-    other road, and sparse points, through ``height``/``slope``/``curvature``.
+    other road, and sparse points, through ``height``/``slope``/``curvature``; a flat
+    road (:func:`is_flat`) gives zeros.
     """
     x = _as_float_array(x)
+    if is_flat(road):
+        return np.zeros((order + 1,) + x.shape)
     tiles = None
     if x.size > 64 and np.all(np.isfinite(x)):
         # a tile costs ~K+1 = 17 values of the sum, a point order+1: tiles only pay off
@@ -283,7 +306,7 @@ def profile_derivatives(road: Any, x: Any, order: int = 2) -> np.ndarray:
         tiles = TaylorTiles.build(road, float(x.min()), float(x.max()),
                                   PROFILE_TOLERANCES[:order + 1], max_count=x.size // 4)
     if tiles is not None:
-        return np.stack([tiles.evaluate(x, q) for q in range(order + 1)])
+        return tiles.derivatives(x, order)
     funcs = (road.height, road.slope, road.curvature)
     return np.stack([np.asarray(funcs[q](x), dtype=float) for q in range(order + 1)])
 
@@ -421,6 +444,7 @@ class Iso8608Road(RoadProfile):
         bin_power = g0 * ISO8608_N0 ** 2 * (1.0 / edges[:-1] - 1.0 / edges[1:])  # m^2
         self.amplitudes = np.sqrt(2.0 * bin_power)                         # a_i, m
         self._omega = 2.0 * math.pi * self.wavenumbers                     # ω_i, rad/m
+        self._bounds = np.empty(0)                                         # derivative_bound
 
     @property
     def variance(self) -> float:
@@ -452,7 +476,13 @@ class Iso8608Road(RoadProfile):
         return self._harmonic_sum(x, 2)
 
     def derivative_bound(self, order: int) -> float:
-        return float(np.sum(self.amplitudes * self._omega ** order))
+        """Σ a_i ω_i^order (>= |r^(order)| everywhere), m^(1-order).  Computed for the
+        orders 0..order (at least those of the Taylor tiles) at once, and remembered."""
+        order = int(order)
+        if order >= self._bounds.size:
+            orders = np.arange(max(order, _MAX_TILE_ORDER + 1) + 1, dtype=float)
+            self._bounds = np.sum(self.amplitudes * self._omega[None, :] ** orders[:, None], axis=1)
+        return float(self._bounds[order])
 
     def derivatives_on_grid(self, x0: float, spacing: float, count: int,
                             order: int) -> np.ndarray:
