@@ -20,6 +20,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "bench"]),
+    # the accelerometers' anti-alias designs, kept so that a run need not import scipy.signal
+    package_data={PACKAGE + ".physics": ["anti_alias_designs.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

@@ -87,6 +87,10 @@ def test_pip_install_gives_every_executable(fresh_venv, tmp_path):
                           str(out), "--set", "simulation.duration=0.05"], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=300)
     assert sim.returncode == 0 and out.is_file(), sim.stderr[-2000:]
+    kept = subprocess.run([str(bin_dir / "python"), "-c", "from vbi_ros.physics.sensor import _table; "
+                           "print(len(_table()))"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert kept.returncode == 0 and int(kept.stdout) > 0, kept.stderr[-2000:]     # package data installed
     info = subprocess.run([str(bin_dir / "vbi-bag"), "info", str(src / "bags/paper_crossing")], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=120)
     assert info.returncode == 0 and "/vehicle/body/imu" in info.stdout, info.stderr[-2000:]

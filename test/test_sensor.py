@@ -50,6 +50,36 @@ def test_filter_meets_its_specification_on_tones(substeps):
     assert 1e-3 < group_delay(fs, substeps, 10.0) < 5e-3
 
 
+def test_kept_designs_are_scipys():
+    """The designs kept in the package (physics/anti_alias_designs.json) are scipy's
+    design of today's specification for every sub-step count they hold, and a filtered
+    run reads them without importing scipy.signal (0.5 s of a process's start)."""
+    import json
+    import subprocess
+    import sys
+
+    from vbi_ros.physics import sensor
+
+    kept = json.loads((ROOT / "vbi_ros" / "physics" / sensor.DESIGN_TABLE).read_text())
+    assert kept["specification"] == dict(passband_edge=PASSBAND_EDGE, stopband_edge=STOPBAND_EDGE,
+                                         passband_ripple_db=sensor.PASSBAND_RIPPLE_DB,
+                                         stopband_attenuation_db=STOPBAND_ATTENUATION_DB)
+    assert sorted(map(int, kept["designs"])) == list(range(2, sensor.DESIGN_TABLE_MAX + 1))
+    for n, entry in kept["designs"].items():
+        sos, zi = sensor.design(int(n))
+        np.testing.assert_allclose(entry["sos"], sos, rtol=1e-9, atol=1e-15, err_msg=n)
+        np.testing.assert_allclose(entry["zi"], zi, rtol=1e-9, atol=1e-15, err_msg=n)
+    np.testing.assert_array_equal(anti_alias_sos(1000.0, 4), kept["designs"]["4"]["sos"])
+    np.testing.assert_allclose(anti_alias_sos(1000.0, 80), sensor.design(80)[0])   # beyond the table
+    code = ("import sys; from pathlib import Path; from vbi_ros.params import load_parameter_file; "
+            "from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params; "
+            "p = load_parameter_file(Path('config/paper.yaml'), BRIDGE_SIM_SCHEMA, ['simulation.duration=0.01']); "
+            "assert p['imu.sampling'] == 'filtered' and p['solver.substeps'] > 1; stepper_from_params(p).run(); "
+            "print('scipy.signal' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "False", out.stderr[-2000:]
+
+
 def _params(*more):
     return load_parameter_file(PAPER, BRIDGE_SIM_SCHEMA, ["road.profile=smooth", "bridge.damping_ratio=0.0",
                                                           *more])

@@ -28,12 +28,15 @@ the sensor's), and no filter is applied.
 from __future__ import annotations
 
 import functools
+import json
+import sys
+from importlib import resources
 
 import numpy as np
-from scipy import signal
 
-__all__ = ["anti_alias_sos", "anti_alias_steady_state", "group_delay", "accelerometer_fields", "sensor_fields",
-           "PASSBAND_EDGE", "STOPBAND_EDGE", "PASSBAND_RIPPLE_DB", "STOPBAND_ATTENUATION_DB"]
+__all__ = ["anti_alias_sos", "anti_alias_steady_state", "design", "group_delay", "accelerometer_fields",
+           "sensor_fields", "PASSBAND_EDGE", "STOPBAND_EDGE", "PASSBAND_RIPPLE_DB", "STOPBAND_ATTENUATION_DB",
+           "DESIGN_TABLE", "DESIGN_TABLE_MAX"]
 
 #: passband edge, in units of the sensor rate fs
 PASSBAND_EDGE = 0.4
@@ -43,37 +46,78 @@ STOPBAND_EDGE = 0.6
 PASSBAND_RIPPLE_DB = 0.01
 #: least stopband attenuation, dB
 STOPBAND_ATTENUATION_DB = 120.0
+#: the designs for 2 … DESIGN_TABLE_MAX sub-steps, kept in the package (``design`` of each,
+#: written by ``python -m vbi_ros.physics.sensor``; test_sensor.py checks the file against
+#: scipy and these constants): importing scipy.signal costs ~0.5 s of a process's start
+DESIGN_TABLE = "anti_alias_designs.json"
+DESIGN_TABLE_MAX = 64
 
 
 def anti_alias_sos(sample_rate: float, substeps: int) -> np.ndarray:
     """Second-order sections of the anti-alias low-pass for a sensor at ``sample_rate``
     (Hz) fed at ``substeps``·``sample_rate`` (module docstring).  ``substeps`` >= 2.
-    A new array each call (the design, ~2 ms, is made once per rate and kept)."""
-    return _design(sample_rate, substeps)[0].copy()
+    The design depends on ``substeps`` only (edges in units of the sensor rate); a new
+    array each call."""
+    return _design(substeps)[0].copy()
 
 
 def anti_alias_steady_state(sample_rate: float, substeps: int) -> np.ndarray:
     """The sections' state (sections, 2) after a unit input held forever
     (``scipy.signal.sosfilt_zi`` of :func:`anti_alias_sos`); a new array each call."""
-    return _design(sample_rate, substeps)[1].copy()
+    return _design(substeps)[1].copy()
 
 
-def _design(sample_rate: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
-    if substeps < 2:
-        raise ValueError("the anti-alias filter needs at least 2 sub-steps per sample")
-    return _design_cached(float(sample_rate), int(substeps))
+def design(substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sos, steady state) of the anti-alias low-pass for ``substeps`` >= 2, designed now
+    (``scipy.signal.iirdesign``, elliptic; rates in units of the sensor rate)."""
+    from scipy import signal
+
+    sos = signal.iirdesign(PASSBAND_EDGE, STOPBAND_EDGE, PASSBAND_RIPPLE_DB, STOPBAND_ATTENUATION_DB,
+                           ftype="ellip", output="sos", fs=float(substeps))
+    return sos, signal.sosfilt_zi(sos)
 
 
 @functools.lru_cache(maxsize=64)
-def _design_cached(fs: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
-    sos = signal.iirdesign(PASSBAND_EDGE * fs, STOPBAND_EDGE * fs, PASSBAND_RIPPLE_DB, STOPBAND_ATTENUATION_DB,
-                           ftype="ellip", output="sos", fs=substeps * fs)
-    return sos, signal.sosfilt_zi(sos)
+def _design(substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    substeps = int(substeps)
+    if substeps < 2:
+        raise ValueError("the anti-alias filter needs at least 2 sub-steps per sample")
+    kept = _table().get(str(substeps))
+    if kept is not None:
+        return np.array(kept["sos"], dtype=float), np.array(kept["zi"], dtype=float)
+    return design(substeps)
+
+
+@functools.lru_cache(maxsize=1)
+def _table() -> dict:
+    """The kept designs by sub-step count (empty if the file is missing)."""
+    try:
+        text = resources.files(__package__).joinpath(DESIGN_TABLE).read_text(encoding="utf-8")
+    except OSError:
+        return {}
+    return json.loads(text)["designs"]
+
+
+def write_design_table(path) -> None:
+    """Write the design table (:data:`DESIGN_TABLE`) to ``path``: the specification and,
+    per sub-step count, the sections and steady state (floats as their shortest repr)."""
+    table = {"specification": dict(passband_edge=PASSBAND_EDGE, stopband_edge=STOPBAND_EDGE,
+                                   passband_ripple_db=PASSBAND_RIPPLE_DB,
+                                   stopband_attenuation_db=STOPBAND_ATTENUATION_DB),
+             "designs": {}}
+    for n in range(2, DESIGN_TABLE_MAX + 1):
+        sos, zi = design(n)
+        table["designs"][str(n)] = {"sos": sos.tolist(), "zi": zi.tolist()}
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(table, f, indent=0)
+        f.write("\n")
 
 
 def group_delay(sample_rate: float, substeps: int, frequency: float) -> float:
     """Group delay (s) of :func:`anti_alias_sos` at ``frequency`` (Hz), summed over its
     sections (each section's own response, numerically safe at high sub-step counts)."""
+    from scipy import signal
+
     sos = anti_alias_sos(sample_rate, substeps)
     rate = substeps * float(sample_rate)
     total = 0.0
@@ -94,3 +138,11 @@ def accelerometer_fields(names) -> tuple[str, ...]:
     """The sensor channels among sample field ``names``: the vehicle's accelerations
     (``*_acc`` except the bridge's ``bridge_*`` truth)."""
     return tuple(n for n in names if n.endswith("_acc") and not n.startswith("bridge_"))
+
+
+if __name__ == "__main__":  # pragma: no cover - regenerates the kept designs
+    from pathlib import Path
+
+    target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).with_name(DESIGN_TABLE)
+    write_design_table(target)
+    print(f"wrote {target}")
