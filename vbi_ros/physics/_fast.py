@@ -595,6 +595,8 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     for i in range(n + 1):
         _predict(u, vel, acc, abar, vbar, xm, i, a0, a1, a2, a3, a4, a5, mass_shift)
     filtering = filt.columns.shape[0] > 0
+    fsos, fstate, fcolumns = filt.sos, filt.state, filt.columns
+    scan_dofs, scan_contacts = t.scan_dofs, t.scan_contacts
     k1 = k_start
     for sample in range(n_samples):
         row = out[sample] if record else out[0]
@@ -712,12 +714,14 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # the sample row: after the sample's last step, or after every step when its
             # sensor columns go through the anti-alias filter at the integrator's rate
             # (the row of the last step is the one kept)
-            last = sub == substeps - 1
-            if filtering or (record and last):
-                # before the last step only what the filter reads (z̈, ż, each contact's ü)
-                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t, last)
+            if record and sub == substeps - 1:
+                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t)
                 if filtering:
-                    _sosfilt_row(filt.sos, filt.state, filt.columns, row)
+                    _sosfilt_row(fsos, fstate, fcolumns, row)
+            elif filtering:     # between sensor instants only what the filter reads
+                _sensor_inputs(k1, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
+                               lift_curvature, speed, width)
+                _sosfilt_row(fsos, fstate, fcolumns, row)
 
 
 @_inline
@@ -818,19 +822,37 @@ def sample_columns(scan_dofs: int, scan_contacts: int) -> int:
 def sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     """The scanning vehicle's sensor quantities at internal step k into ``row``: see
     :func:`_sample_row`."""
-    _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t, True)
+    _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t)
 
 
 @_inline
-def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t, full):
+def _sensor_inputs(k, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_curvature, speed, width):
+    """The entries of :func:`_sample_row` the sensor filter reads, at internal step k:
+    ż and z̈ of the scanning vehicle's DOFs and each of its contacts' ü (the arrays passed
+    in, not taken from the tables: no reference counting per step)."""
+    for i in range(ms):
+        row[ms + i] = state[1, i]
+        row[2 * ms + i] = state[2, i]
+    base = 3 * ms
+    for j in range(rs):
+        v = speed[j]
+        acc_u = 0.0
+        for i in range(width):
+            d = dofs[k, j, i]
+            acc_u += N[k, j, i] * acc[d] + 2 * v * N1[k, j, i] * vel[d] + v * v * N2[k, j, i] * u[d]
+        acc_u += v * v * lift_curvature[k, j]
+        row[base + 4 * j + 2] = acc_u
+
+
+@_inline
+def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     """The scanning vehicle's sensor quantities at internal step k into ``row``
     (:func:`sample_columns` entries): its DOFs' z, then ż, then z̈; per contact j the
     wheel-path displacement u_j = N·q + r̄, its velocity u̇_j = N·q̇ + v N'·q + v r̄' and
     acceleration ü_j = N·q̈ + 2v N'·q̇ + v² N''·q + v² r̄'' (the time derivatives of the
     path, dx̄_c/dt = v) and the contact force f_j = W_j + F_k z + F_c ż + Ψ_k u_j + Ψ_c u̇_j
     + Ψ_m ü_j; last the midspan w, ẇ, ẅ (``mid_dofs`` / ``mid_n``: its free DOFs and {N}).
-    Instantaneous values (the caller forms period means from velocities).  Not ``full``:
-    only the entries the sensor filter reads (ż, z̈ and each contact's ü)."""
+    Instantaneous values (the caller forms period means from velocities)."""
     ms = t.scan_dofs
     rs = t.scan_contacts
     dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
@@ -840,15 +862,6 @@ def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t, full):
         row[ms + i] = state[1, i]
         row[2 * ms + i] = state[2, i]
     base = 3 * ms
-    if not full:
-        for j in range(rs):
-            v = t.speed[j]
-            acc_u = 0.0
-            for i in range(width):
-                d = dofs[k, j, i]
-                acc_u += N[k, j, i] * acc[d] + 2 * v * N1[k, j, i] * vel[d] + v * v * N2[k, j, i] * u[d]
-            row[base + 4 * j + 2] = acc_u + v * v * t.lift_curvature[k, j]
-        return
     for j in range(rs):
         v = t.speed[j]
         disp = 0.0
