@@ -320,15 +320,16 @@ class Bridge:
         (:class:`~vbi_ros.physics.bridge.BridgeModel`).  A node belongs to the element on
         its right (the last node to the last element).
         """
+        from ._shapes_fast import hermite_contact_shapes
+
         x = np.asarray(x, dtype=float)
-        n = self.n_dof
         on = (x >= 0.0) & (x <= self.length)
         e, xi, l = self._locate(x)
-        N, N1, N2 = hermite_shape_functions(xi, l)
-        idx = self.free_index[2 * e[:, None] + np.arange(4)]
-        invalid = (idx < 0) | ~on[:, None]
-        for a, fill in ((idx, n), (N, 0.0), (N1, 0.0), (N2, 0.0)):   # in place: few are invalid
-            a[invalid] = fill
+        shape = (x.size, 4)
+        idx = np.empty(shape, dtype=np.int64)
+        N, N1, N2 = np.empty(shape), np.empty(shape), np.empty(shape)
+        hermite_contact_shapes(e, xi, np.atleast_1d(np.asarray(l, dtype=float)), on, self.free_index, self.n_dof,
+                               idx, N, N1, N2)
         return idx, N, N1, N2
 
     def _locate(self, x: np.ndarray):

@@ -122,7 +122,7 @@ class ModalBridge:
 
     def _basis(self, x: np.ndarray):
         """ψ_i, ψ_i', ψ_i'' at positions x (m): arrays (len(x), basis)."""
-        from ._modal_fast import sine_multiples
+        from ._shapes_fast import sine_multiples
 
         k = self._k
         sin = np.empty((x.size, k.size))
@@ -189,7 +189,7 @@ class ModalBridge:
         (:class:`~vbi_ros.physics.bridge.BridgeModel`)."""
         x = np.ascontiguousarray(x, dtype=float)
         if self._coefficients is None:       # undamaged: the sines, in one compiled pass
-            from ._modal_fast import sine_contact_shapes
+            from ._shapes_fast import sine_contact_shapes
 
             shape = (x.size, self.n_dof)
             dofs = np.empty(shape, dtype=np.int64)
