@@ -53,6 +53,34 @@ def test_shape_functions_interpolate_cubic_exactly():
     np.testing.assert_allclose(d2 @ q, d2w(xi * l), atol=1e-12)
 
 
+def test_contact_tables_are_the_shape_functions_of_each_element():
+    """Bridge.contact_shapes (compiled, physics/_shapes_fast.py) at positions on and off
+    the deck, on nodes and in a damaged (non-uniform) mesh: for each position the element
+    holding it, hermite_shape_functions at its local coordinate on that element's 4 DOFs,
+    bit for bit; the pinned supports' w-DOFs and positions off the deck point at the
+    ground index with zero weight."""
+    from vbi_ros.physics.bridge import DamageZone
+
+    beam = dict(length=30.0, elastic_modulus=27.5e9, second_moment_of_area=0.175, mass_per_length=1000.0)
+    rng = np.random.default_rng(7)
+    for b in (Bridge(**beam, elements=40), Bridge(**beam, elements=40, damage=(DamageZone(10.0, 12.3, 0.3),))):
+        x = np.concatenate([rng.uniform(-2.0, 32.0, 400), b.nodes, [-1e-12, 30.0 + 1e-12]])
+        dofs, N, N1, N2 = b.contact_shapes(x)
+        element, xi, length = b._locate(x)
+        length = np.broadcast_to(length, x.shape)
+        for j, xj in enumerate(x):
+            if not 0.0 <= xj <= 30.0:
+                assert np.all(dofs[j] == b.n_dof) and not np.any(N[j]) and not np.any(N2[j])
+                continue
+            e = element[j]
+            assert b.nodes[e] - 1e-12 <= xj <= b.nodes[e + 1] + 1e-12
+            free = b.free_index[2 * e + np.arange(4)]
+            for got, want in zip((N[j], N1[j], N2[j]), hermite_shape_functions(xi[j], length[j])):
+                np.testing.assert_array_equal(got, np.where(free >= 0, want, 0.0))
+            np.testing.assert_array_equal(dofs[j], np.where(free >= 0, free, b.n_dof))
+
+
+
 @pytest.mark.parametrize("speed", [5.0, 20.0])
 def test_moving_constant_force_matches_series_solution(paper_bridge, speed):
     """A sprung mass on a 1 N/m spring is a constant force m_v g to ~1e-7 (its body barely
