@@ -59,7 +59,8 @@ class StepperTables(NamedTuple):
     Per internal step k and contact j (from ``VbiStepper._contact_tables`` and
     ``_road_input``): ``dofs`` int64 (steps, r, width) contact DOFs (ground index n off
     the bridge), ``N``, ``N1``, ``N2`` float64 (steps, r, width) {N}, {N'}, {N''} there,
-    ``p`` the load vector {N} + Δx{N'}; ``on_bridge`` bool (steps, r); ``lift``,
+    ``moment_offset`` Δx float64 (steps, r) of the load vector {p} = {N} + Δx{N'} (formed
+    in the step; 0 without the contact moment); ``on_bridge`` bool (steps, r); ``lift``,
     ``lift_slope``, ``lift_curvature`` r̄, r̄', r̄'' float64 (steps, r).
 
     Constants: Newmark ``a0``…``a5``.  Per contact: ``speed`` v_j, ``static_load`` W_j,
@@ -91,7 +92,7 @@ class StepperTables(NamedTuple):
     N: np.ndarray
     N1: np.ndarray
     N2: np.ndarray
-    p: np.ndarray
+    moment_offset: np.ndarray
     on_bridge: np.ndarray
     lift: np.ndarray
     lift_slope: np.ndarray
@@ -348,7 +349,7 @@ def _check(count, k_start, state, u, vel, acc, t):
     if state.shape[0] != 3 or state.shape[1] != m:
         raise ValueError("advance_steps: the vehicle state must be (3, vehicle DOFs)")
     if t.N.shape != t.dofs.shape or t.N1.shape != t.dofs.shape or t.N2.shape != t.dofs.shape \
-            or t.p.shape != t.dofs.shape or t.lift.shape[1] != r or t.on_bridge.shape[1] != r:
+            or t.moment_offset.shape != t.lift.shape or t.lift.shape[1] != r or t.on_bridge.shape[1] != r:
         raise ValueError("advance_steps: contact tables of different shapes")
     if t.speed.shape[0] != r or t.coupling.shape[0] != r or t.coupling.shape[1] != r \
             or t.response.shape[0] != m or t.response.shape[1] != r or t.phi.shape[0] != r \
@@ -564,7 +565,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     new array view costs atomic reference counts, and a call that passes ``t`` one per
     array in it)."""
     mass, damping, vf, pinv = t.mass, t.damping, t.unit_factor, t.pivot_inverse
-    dofs, N, N1, N2, p = t.dofs, t.N, t.N1, t.N2, t.p
+    dofs, N, N1, N2, moment_offset = t.dofs, t.N, t.N1, t.N2, t.moment_offset
     on_bridge, lift, lift_slope, lift_curvature = t.on_bridge, t.lift, t.lift_slope, t.lift_curvature
     a0, a1, a2, a3, a4, a5 = t.a0, t.a1, t.a2, t.a3, t.a4, t.a5
     speed, weight, direct, coupling, response = t.speed, t.static_load, t.direct, t.coupling, t.response
@@ -651,8 +652,9 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 j = active[0]
                 for i in range(n + 1):
                     w1[i] = 0.0
-                for i in range(width):
-                    w1[dofs[k1, j, i]] = p[k1, j, i]
+                off = moment_offset[k1, j]
+                for i in range(width):     # {p} = {N} + Δx{N'}
+                    w1[dofs[k1, j, i]] = N[k1, j, i] + off * N1[k1, j, i]
                 _unit_solve2(vf, pinv, y, w1, ku)
                 w1[n] = 0.0
                 _woodbury1(j, k1, y, w1, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed,
@@ -664,8 +666,9 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                     w = sol[a + 1]
                     for i in range(n + 1):
                         w[i] = 0.0
+                    off = moment_offset[k1, j]
                     for i in range(width):
-                        w[dofs[k1, j, i]] = p[k1, j, i]
+                        w[dofs[k1, j, i]] = N[k1, j, i] + off * N1[k1, j, i]
                 # na + 1 banded solves, two columns at a time
                 col = 0
                 while col + 1 <= na:
@@ -796,7 +799,8 @@ def stepper_tables(stepper) -> StepperTables:
     vf, pinv = unit_factor(s._keff_chol)
     return StepperTables(
         dofs=c(s._dofs, dtype=np.int64), N=c(s._N, dtype=f64), N1=c(s._N1, dtype=f64),
-        N2=c(s._N2, dtype=f64), p=c(s._p, dtype=f64), on_bridge=c(s._on_bridge, dtype=np.bool_),
+        N2=c(s._N2, dtype=f64), moment_offset=c(s.moment_offset, dtype=f64),
+        on_bridge=c(s._on_bridge, dtype=np.bool_),
         lift=c(s.lift, dtype=f64), lift_slope=c(s.lift_slope, dtype=f64),
         lift_curvature=c(s.lift_curvature, dtype=f64),
         a0=float(s.a0), a1=float(s.a1), a2=float(s.a2), a3=float(s.a3), a4=float(s.a4), a5=float(s.a5),

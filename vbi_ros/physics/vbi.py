@@ -384,7 +384,7 @@ class VbiStepper:
         return xc, lift, d1, d2, np.zeros_like(xc)
 
     def _contact_tables(self) -> None:
-        """{N}, {N'}, {N''} and {p} at every contact point of every internal step.
+        """{N}, {N'}, {N''} at every contact point of every internal step ({p}: :attr:`_p`).
 
         Stored as (steps, contacts, width) arrays over the contact DOFs
         (``bridge.contact_shapes``: width 4 for finite elements, all modes for the modal
@@ -398,9 +398,19 @@ class VbiStepper:
         dofs, N, N1, N2 = b.contact_shapes(xbar.ravel())
         shape = (steps, r, dofs.shape[1])
         self._dofs, self._N, self._N1, self._N2 = (a.reshape(shape) for a in (dofs, N, N1, N2))
-        self._p = np.multiply(self._N1, self.moment_offset[:, :, None])
-        self._p += self._N
+        self._load_vectors = None
         self._on_bridge = (xbar >= 0.0) & (xbar <= b.length)
+
+    @property
+    def _p(self) -> np.ndarray:
+        """{p} = {N} + Δx{N'} at every contact point of every internal step (steps,
+        contacts, width), formed when first asked for (the numpy paths; the compiled
+        kernel forms it in the step)."""
+        if self._load_vectors is None:
+            p = np.multiply(self._N1, self.moment_offset[:, :, None])
+            p += self._N
+            self._load_vectors = p
+        return self._load_vectors
 
     # ------------------------------------------------------------ state
     def reset(self) -> None:
@@ -437,7 +447,8 @@ class VbiStepper:
             psi_k, psi_c, psi_m = self._direct.T
             f0 = (self._weight + self._force_stiffness @ zs[0] + psi_k * u0 + psi_c * ud0
                   + psi_m * self._speed**2 * self.lift_curvature[0])[act]
-            dofs, N, p = self._dofs[0, act], self._N[0, act], self._p[0, act]
+            dofs, N = self._dofs[0, act], self._N[0, act]
+            p = N + self.moment_offset[0, act, None] * self._N1[0, act]
             rhs = np.zeros((n + 1, act.size))
             for col in range(act.size):
                 np.add.at(rhs[:, col], dofs[col], p[col])
