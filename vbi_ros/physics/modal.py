@@ -29,7 +29,7 @@ undamaged case is exactly the sine series.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -64,8 +64,6 @@ class ModalBridge:
     modes: int = 10
     damping_ratio: float = 0.0
     damage: tuple[DamageZone, ...] = ()
-    mass: scipy.sparse.csr_matrix = field(init=False, repr=False)
-    stiffness: scipy.sparse.csr_matrix = field(init=False, repr=False)
 
     model = "modal"
     bandwidth = 0
@@ -99,8 +97,6 @@ class ModalBridge:
         self.stiffness_banded = (m * self.omega**2)[None, :]
         self.damping_banded = (m * 2.0 * self.damping_ratio * self.omega)[None, :]
         self.damping_mass_factor = self.damping_stiffness_factor = 0.0
-        self.mass = scipy.sparse.diags(self.mass_banded[0]).tocsr()
-        self.stiffness = scipy.sparse.diags(self.stiffness_banded[0]).tocsr()
 
     # --------------------------------------------------------------- Rayleigh-Ritz
     def _linear_parts(self) -> np.ndarray:
@@ -160,6 +156,16 @@ class ModalBridge:
         return np.sqrt(w2), v
 
     # ------------------------------------------------------------------ modes
+    @property
+    def mass(self) -> scipy.sparse.csr_matrix:
+        """Modal mass matrix diag(m̄L/2) (kg; the dense reference path's, built when asked)."""
+        return scipy.sparse.diags(self.mass_banded[0]).tocsr()
+
+    @property
+    def stiffness(self) -> scipy.sparse.csr_matrix:
+        """Modal stiffness matrix diag((m̄L/2)ω_n²) (N/m)."""
+        return scipy.sparse.diags(self.stiffness_banded[0]).tocsr()
+
     @property
     def damping(self) -> scipy.sparse.csr_matrix:
         """Modal damping matrix diag((m̄L/2)·2ζω_n) (N·s/m)."""
