@@ -344,3 +344,23 @@ def test_print_timings():
     print("elements   numpy _step   kernel, one call   kernel, count=1 per call")
     for r in rows:
         print(f"{r[0]:8d}  {r[1]:12.1f}  {r[2]:17.2f}  {r[3]:25.2f}")
+
+
+def test_solver_method_parameter_chooses_the_implementation():
+    """``solver.method`` (vbi-simulate --set solver.method=banded) picks the numpy/LAPACK
+    reference path; it integrates the same crossing as the kernel (round-off apart)."""
+    from pathlib import Path
+
+    from vbi_ros.params import ParameterError, load_parameter_file
+    from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
+
+    paper = Path(__file__).resolve().parents[1] / "config" / "paper.yaml"
+    runs = {}
+    for method in ("fast", "banded"):
+        p = load_parameter_file(paper, BRIDGE_SIM_SCHEMA, [f"solver.method={method}", "simulation.duration=0.2"])
+        st = stepper_from_params(p)
+        assert st.method == method
+        runs[method] = st.run()["body_acc"]
+    np.testing.assert_allclose(runs["fast"], runs["banded"], rtol=0, atol=1e-9 * np.abs(runs["banded"]).max())
+    with pytest.raises(ParameterError, match="solver.method"):
+        load_parameter_file(paper, BRIDGE_SIM_SCHEMA, ["solver.method=quick"])

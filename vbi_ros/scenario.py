@@ -38,6 +38,8 @@ __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODE
            "stepper_from_params", "bridge_warnings", "bridge_summary", "band_of_interest", "resolved_elements",
            "resolved_modes", "contact_count"]
 
+#: implementations of the integration step (``solver.method``; VbiStepper's ``method``)
+SOLVER_METHODS = ("auto", "fast", "banded", "dense")
 #: what the accelerometers can report (``imu.sampling``; physics/sensor.py for filtered)
 IMU_SAMPLING = SENSOR_SAMPLING
 #: the damage zones' parameters (equal-length arrays, one entry per zone); bridge_sim takes a
@@ -180,6 +182,10 @@ SIMULATION_PARAMETERS = [
       0.0, 1.0, exclusive_minimum=True),
     P("solver.substeps", int, 1, "1", "Internal Newmark steps per sensor period (removes the "
       "integrator's period error, docs/physics.md §4)", 1, 1000),
+    P("solver.method", str, "auto", "", "Implementation of the same Newmark step: auto (fast when numba "
+      "imports, else banded), fast (the compiled kernel), banded (numpy/LAPACK, the reference the kernel "
+      "is checked against: ~100x slower) or dense (a dense solve of the assembled system; small bridges "
+      "only)", choices=SOLVER_METHODS),
     # -------------------------------------------------------------- simulation
     P("simulation.duration", float, 0.0, "s", "Duration of one pass; 0 = until the wheel centre leaves "
       "the bridge", 0.0, 1.0e6),
@@ -810,6 +816,7 @@ def stepper_from_params(p: Mapping[str, Any], **kwargs):
     check_memory(p)
     bridge, vehicle, road = bridge_from_params(p), vehicle_from_params(p), road_from_params(p)
     traffic = traffic_from_params(p, vehicle)
+    kwargs.setdefault("method", p.get("solver.method", "auto"))
     return VbiStepper(bridge, vehicle, road, time_step=p["solver.time_step"], substeps=p["solver.substeps"],
                       gravity=p["gravity"], duration=p["simulation.duration"],
                       sensor_sampling=p["imu.sampling"], traffic=traffic, **kwargs)
