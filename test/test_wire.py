@@ -137,10 +137,16 @@ def bridge_sim():
 
 
 class Capture:
+    """Stands in for a publisher: what bridge_sim sends through its handle's ``publish_raw``."""
+
     def __init__(self):
         self.sent = []
 
-    def publish(self, data):
+    @property
+    def handle(self):
+        return self
+
+    def publish_raw(self, data):
         assert isinstance(data, bytes)
         self.sent.append(data)
 
@@ -155,6 +161,7 @@ def test_bridge_sim_publishes_what_field_by_field_messages_held(bridge_sim):
     for name, cap in pubs.items():
         setattr(node, name, cap)
     node.axle_pubs = [pubs["axle_pub"]]      # the only axle's (two_axle: front and rear)
+    node.bind_publishers()
     node.rng = np.random.default_rng(11)
     ref_rng = np.random.default_rng(11)
     node.stepper.reset()

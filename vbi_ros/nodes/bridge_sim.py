@@ -13,8 +13,8 @@ stalled) go out at most ``CATCH_UP`` times faster than real time until the sched
 met again, never in one burst that would overflow a subscriber's queue (the default
 depth 10 holds 10 ms at 1 kHz).  Callbacks (parameter services) are serviced when a
 release is more than ``SPIN_SLACK`` away, and at least every ``SPIN_PERIOD``.  At
-real-time factor 0 the node publishes as fast as it can step, servicing callbacks every
-``ACK_CHUNK`` samples, and waits for the reliable readers' acknowledgements only at the
+real-time factor 0 the node publishes as fast as it can step, servicing callbacks at least
+every ``SPIN_PERIOD``, and waits for the reliable readers' acknowledgements only at the
 end of the passes; a reader that does not keep up drops samples from its KEEP_LAST queue.
 ``simulation.real_time_factor`` may change at run time (the schedule is re-anchored at
 the next sample).  So may the damage zones
@@ -67,7 +67,10 @@ Publishes (all reliable, volatile unless noted; depth 1000 for the sensor stream
 The sensor streams go out pre-serialized: each message's CDR bytes are built once from a
 template message and only the stamp and the changing float64 fields are patched per
 sample (:class:`~vbi_ros.nodes.wire.CdrTemplate`); they deserialize to the messages that
-building each one field by field gives.
+building each one field by field gives.  They go to the publishers' rcl handles
+(``publish_raw``), entered once for the whole crossing, not through ``Publisher.publish``
+(which enters the handle and checks the type for every message: half of the node's Python
+cost per sample).
 """
 from __future__ import annotations
 
@@ -75,6 +78,7 @@ if __name__ == "__main__":  # a node process: catch SIGINT/SIGTERM before the he
     from vbi_ros.nodes import launcher
     launcher.install()
 
+import contextlib
 import math
 import sys
 import time
@@ -115,13 +119,11 @@ from vbi_ros.scenario import (
 
 #: keep-last depth of the sensor streams (1 s at 1 kHz)
 SENSOR_DEPTH = 1000
-#: samples published between two executor spins at real_time_factor 0
-ACK_CHUNK = 200
 #: after a stall, samples go out at most this many times faster than real time until on schedule
 CATCH_UP = 2.0
 #: before the first sample, the subscriptions' matches must stay unchanged this long (s)
 SETTLE = 0.3
-#: longest wall time (s) between two executor spins while paced (each costs 0.2-0.5 ms),
+#: longest wall time (s) between two executor spins, paced or not (each costs 0.2-0.5 ms),
 #: and the wait before a release long enough to spin anyway
 SPIN_PERIOD = 0.1
 SPIN_SLACK = 0.01
@@ -184,6 +186,7 @@ class BridgeSim(Node):
         self.freq_pub = self.create_publisher(Float64MultiArray, "bridge/modal_frequencies", latched_qos())
         #: the per-sample streams (wait_for_subscribers lets their matches settle)
         self.stream_pubs = (self.body_pub, *self.axle_pubs, self.clock_pub, self.odom_pub, self.mid_pub)
+        self.bind_publishers()
 
         self.body_cdr = CdrTemplate(self._imu_template(p["imu.body_frame_id"], sigma, gyro_sigma),
                                     PITCHING_IMU if self.two_axle else LINEAR_ACCELERATION)
@@ -268,31 +271,41 @@ class BridgeSim(Node):
         return m
 
     # ------------------------------------------------------------------ output
+    def bind_publishers(self) -> None:
+        """Take the per-sample senders (``publish_raw`` of each stream publisher's handle)
+        from the ``*_pub`` attributes; call again after replacing one of them."""
+        self._send_clock = self.clock_pub.handle.publish_raw
+        self._send_body = self.body_pub.handle.publish_raw
+        self._send_axles = [pub.handle.publish_raw for pub in self.axle_pubs]
+        self._send_mid = self.mid_pub.handle.publish_raw
+        self._send_odom = self.odom_pub.handle.publish_raw
+
     def publish_sample(self, s, t: float, index: int) -> None:
         """Publish one sensor sample ``s`` stamped with sim time ``t`` (s)."""
         sec, nsec = stamp_parts(t)
         g = self.gravity
-        self.clock_pub.publish(self.clock_cdr.pack(sec, nsec))
+        self._send_clock(self.clock_cdr.pack(sec, nsec))
+        # the noise as Python floats: one conversion, not a numpy scalar per field
         if not self.two_axle:
-            n = self.rng.normal(0.0, self.noise_sigma, 6) if self.noise_sigma > 0.0 else _NO_NOISE
-            self.body_pub.publish(self.body_cdr.pack(sec, nsec, n[0], n[1], s.body_acc + g + n[2]))
-            self.axle_pubs[0].publish(self.axle_cdrs[0].pack(sec, nsec, n[3], n[4], s.axle_acc + g + n[5]))
+            n = self.rng.normal(0.0, self.noise_sigma, 6).tolist() if self.noise_sigma > 0.0 else _NO_NOISE
+            self._send_body(self.body_cdr.pack(sec, nsec, n[0], n[1], s.body_acc + g + n[2]))
+            self._send_axles[0](self.axle_cdrs[0].pack(sec, nsec, n[3], n[4], s.axle_acc + g + n[5]))
         else:   # the body IMU pitches with the body: specific force in its frame, and its gyro
-            n = self.rng.normal(0.0, self.noise_sigma, 9) if self.noise_sigma > 0.0 else (0.0,) * 9
-            ng = self.rng.normal(0.0, self.gyro_sigma, 3) if self.gyro_sigma > 0.0 else (0.0,) * 3
+            n = self.rng.normal(0.0, self.noise_sigma, 9).tolist() if self.noise_sigma > 0.0 else (0.0,) * 9
+            ng = self.rng.normal(0.0, self.gyro_sigma, 3).tolist() if self.gyro_sigma > 0.0 else (0.0,) * 3
             force = s.body_acc + g
-            self.body_pub.publish(self.body_cdr.pack(sec, nsec, -math.sin(s.pitch) * force + n[0], n[1],
-                                                     math.cos(s.pitch) * force + n[2], ng[0],
-                                                     s.pitch_rate + ng[1], ng[2]))
-            for j, (pub, cdr, axle) in enumerate(zip(self.axle_pubs, self.axle_cdrs, s.axles), start=1):
-                pub.publish(cdr.pack(sec, nsec, n[3 * j], n[3 * j + 1], axle.axle_acc + g + n[3 * j + 2]))
-        self.mid_pub.publish(self.mid_cdr.pack(sec, nsec, s.bridge_mid_disp, s.bridge_mid_vel, s.bridge_mid_acc))
+            self._send_body(self.body_cdr.pack(sec, nsec, -math.sin(s.pitch) * force + n[0], n[1],
+                                               math.cos(s.pitch) * force + n[2], ng[0],
+                                               s.pitch_rate + ng[1], ng[2]))
+            for j, (send, cdr, axle) in enumerate(zip(self._send_axles, self.axle_cdrs, s.axles), start=1):
+                send(cdr.pack(sec, nsec, n[3 * j], n[3 * j + 1], axle.axle_acc + g + n[3 * j + 2]))
+        self._send_mid(self.mid_cdr.pack(sec, nsec, s.bridge_mid_disp, s.bridge_mid_vel, s.bridge_mid_acc))
         if index % self.odom_every == 0:
             if self.two_axle:
-                self.odom_pub.publish(self.odom_cdr.pack(sec, nsec, s.x_center, s.body_disp, s.speed,
-                                                         *frames.pitch_quaternion(s.pitch), s.pitch_rate))
+                self._send_odom(self.odom_cdr.pack(sec, nsec, s.x_center, s.body_disp, s.speed,
+                                                   *frames.pitch_quaternion(s.pitch), s.pitch_rate))
             else:
-                self.odom_pub.publish(self.odom_cdr.pack(sec, nsec, s.x_center, s.body_disp, s.speed))
+                self._send_odom(self.odom_cdr.pack(sec, nsec, s.x_center, s.body_disp, s.speed))
             if self.tf_pub is not None:
                 self._publish_odometry_tf(s, sec * 1_000_000_000 + nsec)
         self.samples_published += 1
@@ -331,8 +344,18 @@ class BridgeSim(Node):
             spin_until_stopped(executor)
 
     def cross(self, executor) -> None:
-        """All ``simulation.passes`` crossings, paced by ``real_time_factor``."""
+        """All ``simulation.passes`` crossings, paced by ``real_time_factor``; the stream
+        publishers' handles are held (entered) meanwhile, as ``Publisher.publish`` holds
+        one for each message."""
         self.wait_for_subscribers(executor)
+        with contextlib.ExitStack() as held:
+            for pub in self.stream_pubs:
+                held.enter_context(pub.handle)
+            self._passes(executor)
+        if running():
+            self._wait_acked(1.0)
+
+    def _passes(self, executor) -> None:
         sim_offset = 0.0
         self.pass_index = 0
         wall0 = time.monotonic()
@@ -369,15 +392,14 @@ class BridgeSim(Node):
                 in_group = (in_group + 1) % group
                 self.publish_sample(s, t, index)
                 index += 1
-                if rtf == 0.0 and index % ACK_CHUNK == 0:
+                if rtf == 0.0 and time.monotonic() - last_spin > SPIN_PERIOD:
                     executor.spin_once(timeout_sec=0.0)
                     executor.spin_once(timeout_sec=0.0)
+                    last_spin = time.monotonic()
             sim_offset += (self.stepper.n_samples) * self.dt
             self.pass_index += 1
             in_group = 0                        # a pass starts a group
             self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published")
-        if running():
-            self._wait_acked(1.0)
 
     def _wait_acked(self, timeout: float, publishers=None) -> None:
         for pub in publishers or (self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub):
