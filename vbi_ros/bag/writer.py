@@ -135,14 +135,17 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one serialized (CDR) message; times in ns (``publish_time`` defaults to
         ``log_time``), ``sequence`` is kept modulo 2**32 (MCAP's uint32 field)."""
-        self._writer.add_message(channel_id=channel_id, log_time=int(log_time), data=data,
-                                 publish_time=int(log_time if publish_time is None else publish_time),
-                                 sequence=int(sequence) & 0xFFFFFFFF)
+        log_time = int(log_time)
+        # positional: mcap's Writer.add_message(channel_id, log_time, data, publish_time, sequence)
+        self._writer.add_message(channel_id, log_time, data, log_time if publish_time is None else int(publish_time),
+                                 int(sequence) & 0xFFFFFFFF)
         self._by_channel[channel_id].message_count += 1
         self.message_count += 1
-        if self.start_ns is None or log_time < self.start_ns:
+        if self.start_ns is None:
+            self.start_ns = self.end_ns = log_time
+        elif log_time < self.start_ns:
             self.start_ns = log_time
-        if self.end_ns is None or log_time > self.end_ns:
+        elif log_time > self.end_ns:
             self.end_ns = log_time
         if self.flush_period > 0 and self.message_count % _FLUSH_CHECK_EVERY == 0:
             self.maybe_flush()

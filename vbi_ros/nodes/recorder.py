@@ -262,8 +262,11 @@ class Recorder(Node):
             self.sim_time.on_clock(stamp)
         if self.log_base is None:
             self._resolve_log_base()
-        src = (info.get("source_timestamp") if info else None) or 0
-        seq = (info.get("publication_sequence_number") if info else None) or 0
+        if info:
+            src = info.get("source_timestamp") or 0
+            seq = info.get("publication_sequence_number") or 0
+        else:
+            src = seq = 0
         if self.log_base == "sim":
             self._write_sim(t, data, stamp, src, seq)
             return

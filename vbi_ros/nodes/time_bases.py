@@ -47,12 +47,14 @@ def stamp_first(definition: str) -> bool:
     return False
 
 
+_STAMP_LE, _STAMP_BE = struct.Struct("<iI"), struct.Struct(">iI")
+
+
 def cdr_stamp_ns(data: bytes) -> int | None:
     """sec/nanosec at the start of a CDR message (after the 4-byte encapsulation), in ns."""
     if len(data) < 12:
         return None
-    fmt = "<iI" if data[1] & 1 else ">iI"
-    sec, nsec = struct.unpack_from(fmt, data, 4)
+    sec, nsec = (_STAMP_LE if data[1] & 1 else _STAMP_BE).unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
 
 
@@ -91,6 +93,6 @@ class SimTime:
             return (0 if stamp_ns is None else stamp_ns), False
         if stamp_ns is None:
             return self.clock_ns, False
-        if same_time_base(stamp_ns, self.clock_ns):
+        if -SAME_BASE_TOLERANCE_NS <= stamp_ns - self.clock_ns <= SAME_BASE_TOLERANCE_NS:   # same_time_base
             return stamp_ns, False
         return self.clock_ns, True
