@@ -25,14 +25,19 @@ Runs, interleaved and repeated (``--repeats``) in one session on this machine:
     its nodes run from DIR (``PYTHONPATH``): before/after in the same session.
 
 CPU share = CPU time of the process (all its threads, ``/proc/<pid>/task/*/schedstat``)
-during the stream window / the window's wall time; window = first to last body-IMU
+during the stream window / the window's wall time (also: its main thread alone, the
+thread that runs the node's Python, and the main thread's wait for a core, the
+``schedstat`` run delay: what the machine's other load took from it); window = first to last body-IMU
 sample (pipeline: their publish times in the recorder's bag, DDS source timestamps on the
 system clock, since the bag's log times are simulated time; floor: the publisher's first
 and last publication).  Start-up and shutdown are outside it.  Achieved real-time
 factor = simulated time of the crossing / window.  Losses = samples published minus
 samples the identifier accounted for (its /diagnostics) and minus samples in the bag.
 
-Usage: python bench/ros_speed.py [--repeats 3] [--baseline DIR] [--skip-rtf0]
+``bridge_sim`` per sample without the physics: its CPU per sample minus
+``VbiStepper.advance``'s, timed in this process on the same configuration.
+
+Usage: python bench/ros_speed.py [--repeats 3] [--baseline DIR] [--skip-rtf0 | --only-rtf0]
 """
 from __future__ import annotations
 
@@ -60,9 +65,10 @@ ROLES = ("bridge_sim", "identifier", "recorder")
 
 
 # ----------------------------------------------------------------------- CPU sampling
-def _cpu_ns(pid: int) -> int | None:
-    """CPU time (ns) of every live thread of ``pid``."""
-    total = 0
+def _cpu_ns(pid: int) -> tuple[int, int, int] | None:
+    """CPU time (ns) of every live thread of ``pid``, of its main thread, and the main
+    thread's run delay (ns waiting for a core while runnable)."""
+    total = main = delay = 0
     try:
         tasks = os.listdir(f"/proc/{pid}/task")
     except OSError:
@@ -70,10 +76,13 @@ def _cpu_ns(pid: int) -> int | None:
     for tid in tasks:
         try:
             with open(f"/proc/{pid}/task/{tid}/schedstat") as f:
-                total += int(f.read().split()[0])
+                fields = f.read().split()
+            total += int(fields[0])
+            if tid == str(pid):
+                main, delay = int(fields[0]), int(fields[1])
         except (OSError, ValueError, IndexError):
             pass
-    return total
+    return total, main, delay
 
 
 class CpuSampler:
@@ -101,23 +110,24 @@ class CpuSampler:
         self._stop.set()
         self._thread.join()
 
-    def cpu_between(self, name: str, t0: int, t1: int) -> float:
-        """CPU seconds of ``name`` between wall times ``t0`` and ``t1`` (ns)."""
-        return (self._at(name, t1) - self._at(name, t0)) * 1e-9
+    def cpu_between(self, name: str, t0: int, t1: int, field: int = 0) -> float:
+        """CPU seconds of ``name`` between wall times ``t0`` and ``t1`` (ns); ``field`` 1:
+        of its main thread, 2: the main thread's run delay."""
+        return (self._at(name, t1, field) - self._at(name, t0, field)) * 1e-9
 
     def cpu_at(self, name: str, t: int) -> float:
         """CPU seconds of ``name`` from its start to wall time ``t`` (ns)."""
         return self._at(name, t) * 1e-9
 
-    def _at(self, name: str, t: int) -> float:
+    def _at(self, name: str, t: int, field: int = 0) -> float:
         s = self.samples.get(name, [])
         for (ta, ca), (tb, cb) in zip(s, s[1:]):
             if ta <= t <= tb:
-                return ca + (cb - ca) * (t - ta) / max(tb - ta, 1)
+                return ca[field] + (cb[field] - ca[field]) * (t - ta) / max(tb - ta, 1)
         return float("nan")
 
-    def share(self, name: str, t0: int, t1: int) -> float:
-        return self.cpu_between(name, t0, t1) / ((t1 - t0) * 1e-9)
+    def share(self, name: str, t0: int, t1: int, field: int = 0) -> float:
+        return self.cpu_between(name, t0, t1, field) / ((t1 - t0) * 1e-9)
 
 
 def _children() -> dict[str, int]:
@@ -207,6 +217,8 @@ def run_pipeline(rtf: float, tmp: Path, baseline: str | None = None) -> dict:
         "short_topics": {k: v for k, v in recorded.items()
                          if v != (n if k != "/vehicle/odom" else (n + FLOOR_ODOM_EVERY - 1) // FLOOR_ODOM_EVERY)},
         "cpu": {r: sampler.share(r, t0, t1) for r in ROLES},
+        "main": {r: sampler.share(r, t0, t1, 1) for r in ROLES},
+        "waited": {r: sampler.share(r, t0, t1, 2) for r in ROLES},
         "startup_s": {r: sampler.cpu_at(r, t0) for r in ROLES},
         "total_s": {r: res.cpu_seconds.get(r, float("nan")) for r in ROLES},
         "exit": res.exit_codes, "identified": res.identified,
@@ -425,7 +437,20 @@ def report(results: dict[str, list[dict]]) -> None:
             per = {r: [x["cpu"][r] * x["wall"] * 1e6 / x["published"] for x in runs] for r in ROLES}
             total = [sum(v) for v in zip(*per.values())]
             print(f"{name:<34} " + " ".join(f"{r} {_range(per[r])};" for r in ROLES)
-                  + f" total {_range(total)}; RTF " + ", ".join(f"{x['rtf']:.2f}" for x in runs))
+                  + f" total {_range(total)}; RTF " + ", ".join(f"{x['rtf']:.2f}" for x in runs)
+                  + f" (>= 5 in {sum(x['rtf'] >= 5.0 for x in runs)} of {len(runs)})")
+        print()
+        print("Main thread (the node's Python and what rclpy/rmw do in it), CPU µs per body-IMU sample, and its "
+              "wait for a core (run delay) in % of the window; bridge_sim without VbiStepper.advance "
+              "(all threads, minus advance's CPU per sample timed in this process)")
+        advance = advance_us()
+        for name, runs in runs_of:
+            main = {r: [x["main"][r] * x["wall"] * 1e6 / x["published"] for x in runs] for r in ROLES}
+            waited = {r: [x["waited"][r] for x in runs] for r in ROLES}
+            ros = [x["cpu"]["bridge_sim"] * x["wall"] * 1e6 / x["published"] - advance for x in runs]
+            print(f"{name:<34} " + " ".join(f"{r} {_range(main[r])} (waited {_range(waited[r], scale=100)}%);"
+                                            for r in ROLES)
+                  + f" bridge_sim without advance ({advance:.1f}) {_range(ros)}")
     floors = [(n, r) for n, r in results.items() if n.startswith("floor") and r]
     if floors:
         print()
@@ -436,11 +461,30 @@ def report(results: dict[str, list[dict]]) -> None:
                 f"{r} {_range([x['per_msg_us'][r] for x in runs], '{:.1f}')}" for r in ROLES))
 
 
+def advance_us(repeats: int = 3) -> float:
+    """CPU µs per sample of ``VbiStepper.advance`` on config/paper.yaml (best of ``repeats``
+    passes, after a warm-up step)."""
+    from vbi_ros.params import load_parameter_file
+    from vbi_ros.scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
+
+    stepper = stepper_from_params(load_parameter_file(PAPER, BRIDGE_SIM_SCHEMA))
+    stepper.advance()
+    best = float("inf")
+    for _ in range(repeats):
+        stepper.reset()
+        n, t0 = 0, time.process_time()
+        while stepper.advance() is not None:
+            n += 1
+        best = min(best, (time.process_time() - t0) / n)
+    return best * 1e6
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baseline", help="checkout whose nodes run as the 'before' pipeline")
     ap.add_argument("--skip-rtf0", action="store_true", help="real-time factor 1 only")
+    ap.add_argument("--only-rtf0", action="store_true", help="real-time factor 0 only")
     ap.add_argument("--skip-floor", action="store_true")
     ap.add_argument("--role", help=argparse.SUPPRESS)
     ap.add_argument("--style", default="callback", help=argparse.SUPPRESS)
@@ -459,7 +503,7 @@ def main(argv=None) -> int:
         return floor_subscriber(args.role, args.style, args.pair)
 
     variants = []
-    for rtf in (1.0,) if args.skip_rtf0 else (1.0, 0.0):
+    for rtf in (1.0,) if args.skip_rtf0 else (0.0,) if args.only_rtf0 else (1.0, 0.0):
         if args.baseline:
             variants.append((f"before: pipeline RTF {rtf:g}", lambda tmp, r=rtf: run_pipeline(r, tmp, args.baseline)))
         variants.append((f"pipeline RTF {rtf:g}", lambda tmp, r=rtf: run_pipeline(r, tmp)))
