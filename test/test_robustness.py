@@ -517,6 +517,17 @@ DATA_STALL = 15.0
 #: published by the simulator but not yet written by the recorder when it is signalled:
 #: the reader queue and the DDS pipe, 0.15 s at 1 kHz (measured here: 0-40 samples)
 IN_FLIGHT = 150
+#: the recorder's main thread's wait for a core (its run delay) in this last stretch before
+#: the signal is added to the bounds: a recorder that is not scheduled cannot take (on the
+#: shared 2-core machine one such wait lasted 290 ms, with 1 ms of CPU meanwhile)
+SCHEDULING_WINDOW = 0.5
+
+
+def scheduling_ns(pid: int) -> tuple[int, int]:
+    """(CPU time, run delay) so far of the main thread of process ``pid``, ns
+    (``/proc/<pid>/task/<pid>/schedstat``; run delay: runnable but waiting for a core)."""
+    fields = Path(f"/proc/{pid}/task/{pid}/schedstat").read_text().split()
+    return int(fields[0]), int(fields[1])
 
 
 def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
@@ -526,7 +537,10 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
     a valid bag (BagReader and rosbags), contiguous Imu stamps (after MATCHING_NS), up to the
     signal (within IN_FLIGHT samples).  SIGKILL: ``vbi-bag recover`` rescues a bag with
     contiguous stamps, losing at most the unfinished chunk (<= the largest chunk's body-IMU
-    count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples."""
+    count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples.  Both bounds add the time
+    the recorder's main thread waited for a core in the SCHEDULING_WINDOW before the signal
+    (the machine's other load; the recorder's own stalls are CPU time or blocking, not run
+    delay, and still count against it); the report line gives its CPU time and that wait."""
     node, ex = ros
     # Fast DDS's shared-memory transport (its default on one host) can leave a reader started
     # after a SIGKILLed one matched but without any data for > 15 s (seen here after 2-3
@@ -564,9 +578,14 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
                                           report, rec.output()[1][-2000:])
             ready_s = time.monotonic() - t_start
             count0 = progress.count
-            spin_until(ex, lambda: False, delay)
+            early = max(0.0, delay - SCHEDULING_WINDOW)
+            spin_until(ex, lambda: False, early)
+            cpu0, wait0 = scheduling_ns(rec.popen.pid)
+            spin_until(ex, lambda: False, delay - early)
             ex.spin_once(timeout_sec=0.0)
             at_signal = progress.last_ns
+            cpu1, wait1 = scheduling_ns(rec.popen.pid)
+            waited = (wait1 - wait0) // DT_NS       # in samples (ms at 1 kHz)
             sim_ran = progress.count - count0       # the simulator's progress meanwhile
             name = signal.Signals(sig).name
             if sig == signal.SIGKILL:
@@ -596,7 +615,8 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
             report.append(f"{name} {delay:.2f} s after data flowed (recorder ready in {ready_s:.1f} s): "
                           f"{len(body)} body Imu "
                           f"[{body[0] / 1e9 if len(body) else 0:.3f}..{body[-1] / 1e9 if len(body) else 0:.3f} s], "
-                          f"{lost} behind the simulator ({sim_ran} published meanwhile)"
+                          f"{lost} behind the simulator ({sim_ran} published meanwhile; recorder in the last "
+                          f"{delay - early:.2f} s: {(cpu1 - cpu0) / 1e6:.0f} ms CPU, {waited} ms waiting for a core)"
                           + (f", {len(chunks)} complete chunks of <= {max(chunks, default=0)} body Imu" if chunks or
                              sig == signal.SIGKILL else ""))
             for s in (body, axle):
@@ -604,16 +624,16 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
                                                     rec.output()[1][-3000:])
             if sig == signal.SIGKILL:
                 assert len(body) == sum(chunks)
-                bound = min(max(chunks, default=0), int(FLUSH_PERIOD * 1000)) + IN_FLIGHT
+                bound = min(max(chunks, default=0), int(FLUSH_PERIOD * 1000)) + IN_FLIGHT + waited
                 if not chunks:        # killed before the first chunk closed: all of it lost
-                    bound = int(FLUSH_PERIOD * 1000) + IN_FLIGHT
+                    bound = int(FLUSH_PERIOD * 1000) + IN_FLIGHT + waited
                     lost = (at_signal - 0) // DT_NS if not len(body) else lost
                 assert lost is None or lost <= bound, (name, delay, lost, bound, chunks)
             else:
-                assert len(body) >= 200 and lost <= IN_FLIGHT, (name, delay, len(body), lost)
+                assert len(body) >= 200 and lost <= IN_FLIGHT + waited, (name, delay, len(body), lost, waited)
                 # the topics are subscribed one by one as discovered: they start apart; each ends
                 # within IN_FLIGHT of the signal
-                assert (at_signal - axle[-1]) // DT_NS <= IN_FLIGHT, (name, axle[-1], body[-1])
+                assert (at_signal - axle[-1]) // DT_NS <= IN_FLIGHT + waited, (name, axle[-1], body[-1], waited)
         assert sim.alive(), sim.output()[1]
         stop_process(sim)
     finally:
