@@ -8,7 +8,7 @@ Runs, interleaved and repeated (``--repeats``) in one session on this machine:
     bridge_sim) on config/paper.yaml, one crossing, at real-time factor 1 and 0.
 ``floor``
     The same process shape with nothing done with the messages: a publisher of the
-    simulator's topics, types, QoS (reliable, keep last 1000) and rates (4 topics at
+    simulator's topics, types, QoS (reliable, keep last ``SENSOR_DEPTH``) and rates (4 topics at
     1 kHz, odometry at 100 Hz), pre-serialized bytes, paced by the simulator's own
     sleep-and-spin loop; a subscriber to the identifier's two topics and one to the
     recorder's five, raw, on simulated time as the nodes are (rclpy's TimeSource

@@ -29,7 +29,7 @@ Process start and stop (signals, exit status 0 / 2 / 1): :mod:`vbi_ros.nodes.lau
 Parameters: :data:`vbi_ros.scenario.BRIDGE_SIM_SCHEMA` (see ``config/paper.yaml``);
 conventions: docs/conventions.md.
 
-Publishes (all reliable, volatile unless noted; depth 1000 for the sensor streams)
+Publishes (all reliable, volatile unless noted; depth ``SENSOR_DEPTH`` 10000 for the sensor streams)
     ``vehicle/body/imu``, ``vehicle/axle/imu`` (sensor_msgs/Imu) every ``solver.time_step``:
         REP 145 / REP 103: ``linear_acceleration.z`` = q̈ (at the instant, or its mean over
         the period: ``imu.sampling``) + g (+9.81 m/s² at rest) + noise,
@@ -117,8 +117,10 @@ from vbi_ros.scenario import (
     stepper_from_params,
 )
 
-#: keep-last depth of the sensor streams (1 s at 1 kHz)
-SENSOR_DEPTH = 1000
+#: keep-last depth of the sensor streams and /clock: how far (in samples) a reliable reader may
+#: fall behind before samples it has not received are overwritten; 10 s at 1 kHz, 1.4-2 s at
+#: real-time factor 0 (5-7x here), the subscribers' own queue depth
+SENSOR_DEPTH = 10000
 #: after a stall, samples go out at most this many times faster than real time until on schedule
 CATCH_UP = 2.0
 #: before the first sample, the subscriptions' matches must stay unchanged this long (s)
