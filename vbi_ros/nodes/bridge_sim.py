@@ -118,8 +118,8 @@ from vbi_ros.scenario import (
 )
 
 #: keep-last depth of the sensor streams and /clock: how far (in samples) a reliable reader may
-#: fall behind before samples it has not received are overwritten; 10 s at 1 kHz, 1.4-2 s at
-#: real-time factor 0 (5-7x here), the subscribers' own queue depth
+#: fall behind before samples it has not received are overwritten (10 s at 1 kHz, divided by
+#: the achieved factor at real-time factor 0; the subscribers' own queue depth)
 SENSOR_DEPTH = 10000
 #: after a stall, samples go out at most this many times faster than real time until on schedule
 CATCH_UP = 2.0
