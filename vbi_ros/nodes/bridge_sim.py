@@ -128,6 +128,9 @@ SETTLE = 0.3
 #: longest wall time (s) between two executor spins, paced or not (each costs 0.2-0.5 ms),
 #: and the wait before a release long enough to spin anyway
 SPIN_PERIOD = 0.1
+#: at the end of the passes, the longest wait (s) for the reliable readers to acknowledge
+#: everything: as fast as possible a slow reader is seconds behind when the last sample goes
+ACK_TIMEOUT = 5.0
 SPIN_SLACK = 0.01
 #: most samples released together while paced, and the longest stretch of the schedule
 #: (s of wall time) one group may span: bounds both the burst and the lateness
@@ -355,7 +358,7 @@ class BridgeSim(Node):
                 held.enter_context(pub.handle)
             self._passes(executor)
         if running():
-            self._wait_acked(1.0)
+            self._wait_acked(ACK_TIMEOUT)
 
     def _passes(self, executor) -> None:
         sim_offset = 0.0
@@ -404,8 +407,13 @@ class BridgeSim(Node):
             self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published")
 
     def _wait_acked(self, timeout: float, publishers=None) -> None:
+        """Wait until every reliable reader has acknowledged what was published, at most
+        ``timeout`` s in all (a reader that died is dropped only when its lease ends)."""
+        deadline = time.monotonic() + timeout
         for pub in publishers or (self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub):
-            pub.wait_for_all_acked(Duration(seconds=timeout))
+            left = deadline - time.monotonic()
+            if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                return
 
 
 def wait_for_release(executor, target: float, last_spin: float) -> float:
