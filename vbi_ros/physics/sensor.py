@@ -101,16 +101,14 @@ def _table() -> dict:
 def write_design_table(path) -> None:
     """Write the design table (:data:`DESIGN_TABLE`) to ``path``: the specification and,
     per sub-step count, the sections and steady state (floats as their shortest repr)."""
-    table = {"specification": dict(passband_edge=PASSBAND_EDGE, stopband_edge=STOPBAND_EDGE,
-                                   passband_ripple_db=PASSBAND_RIPPLE_DB,
-                                   stopband_attenuation_db=STOPBAND_ATTENUATION_DB),
-             "designs": {}}
+    spec = dict(passband_edge=PASSBAND_EDGE, stopband_edge=STOPBAND_EDGE, passband_ripple_db=PASSBAND_RIPPLE_DB,
+                stopband_attenuation_db=STOPBAND_ATTENUATION_DB)
+    lines = []
     for n in range(2, DESIGN_TABLE_MAX + 1):
         sos, zi = design(n)
-        table["designs"][str(n)] = {"sos": sos.tolist(), "zi": zi.tolist()}
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(table, f, indent=0)
-        f.write("\n")
+        lines.append(f'"{n}": ' + json.dumps({"sos": sos.tolist(), "zi": zi.tolist()}))
+    with open(path, "w", encoding="utf-8") as f:       # one line per design
+        f.write('{"specification": ' + json.dumps(spec) + ',\n"designs": {\n' + ",\n".join(lines) + "}}\n")
 
 
 def group_delay(sample_rate: float, substeps: int, frequency: float) -> float:
