@@ -512,8 +512,10 @@ def chunk_imu_counts(path: Path) -> list[int]:
 FLUSH_PERIOD = 0.5
 READY = ("/vehicle/body/imu", "/vehicle/axle/imu", "/bridge/midspan")
 #: longest wait for a new recorder's first data (Fast-DDS issues #5053, #2811: a reader
-#: restarted after a crash can stay matched without data; seen here for 1.2-4 s)
-DATA_STALL = 15.0
+#: restarted after a crash can stay matched without data; seen here for 1.2-4 s, and under
+#: heavy load for over 15 s after two SIGKILLed readers): beyond Fast DDS's default
+#: participant lease (20 s), after which the killed readers are dropped
+DATA_STALL = 25.0
 #: published by the simulator but not yet written by the recorder when it is signalled:
 #: the reader queue and the DDS pipe, 0.15 s at 1 kHz (measured here: 0-40 samples)
 IN_FLIGHT = 150
@@ -558,7 +560,7 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
         sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 1.0, "simulation.passes": 0,
                                                  "simulation.wait_for_subscribers": 1})
         assert spin_until(ex, lambda: progress.count > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
-        deadline = time.monotonic() + 80.0
+        deadline = time.monotonic() + 80.0 + 2 * DATA_STALL
         for i, (sig, delay) in enumerate(trials):
             assert time.monotonic() < deadline, f"recorder trials over time after {i}: {report}"
             out = tmp_path / f"bag{i}"
