@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from ._fast import _njit
+from ._fast import _inline, _njit
 
 __all__ = ["hermite_contact_shapes", "sine_multiples", "sine_contact_shapes", "MODE_BLOCK"]
 
@@ -30,25 +30,30 @@ __all__ = ["hermite_contact_shapes", "sine_multiples", "sine_contact_shapes", "M
 MODE_BLOCK = 32
 
 
+@_inline
+def _multiples_row(th, j, sin_out, cos_out):
+    """Row j of :func:`sine_multiples`: sin((i + 1)·θ), cos((i + 1)·θ), i < sin_out.shape[1],
+    by rotation, the direct evaluation at every MODE_BLOCK-th multiple."""
+    c1 = math.cos(th)
+    s1 = math.sin(th)
+    c = 1.0
+    s = 0.0
+    for i in range(sin_out.shape[1]):
+        if i % MODE_BLOCK == MODE_BLOCK - 1:
+            c = math.cos((i + 1) * th)
+            s = math.sin((i + 1) * th)
+        else:
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+        sin_out[j, i] = s
+        cos_out[j, i] = c
+
+
 @_njit
 def sine_multiples(theta, sin_out, cos_out):
     """sin_out[j, i] = sin((i + 1)·theta[j]), cos_out[j, i] = cos((i + 1)·theta[j]) for
     i < sin_out.shape[1] (module docstring for the arithmetic)."""
-    count = sin_out.shape[1]
     for j in range(theta.shape[0]):
-        th = theta[j]
-        c1 = math.cos(th)
-        s1 = math.sin(th)
-        c = 1.0
-        s = 0.0
-        for i in range(count):
-            if i % MODE_BLOCK == MODE_BLOCK - 1:
-                c = math.cos((i + 1) * th)
-                s = math.sin((i + 1) * th)
-            else:
-                c, s = c * c1 - s * s1, s * c1 + c * s1
-            sin_out[j, i] = s
-            cos_out[j, i] = c
+        _multiples_row(theta[j], j, sin_out, cos_out)
 
 
 @_njit
@@ -69,22 +74,12 @@ def sine_contact_shapes(x, length, dofs, shape, slope, curvature):
                 slope[j, i] = 0.0
                 curvature[j, i] = 0.0
             continue
-        th = xj * step
-        c1 = math.cos(th)
-        s1 = math.sin(th)
-        c = 1.0
-        s = 0.0
+        _multiples_row(xj * step, j, shape, slope)          # sin, cos of k_i x
         for i in range(count):
-            if i % MODE_BLOCK == MODE_BLOCK - 1:
-                c = math.cos((i + 1) * th)
-                s = math.sin((i + 1) * th)
-            else:
-                c, s = c * c1 - s * s1, s * c1 + c * s1
             k = (i + 1) * step
             dofs[j, i] = i
-            shape[j, i] = s
-            slope[j, i] = k * c
-            curvature[j, i] = -(k * k) * s
+            curvature[j, i] = -(k * k) * shape[j, i]
+            slope[j, i] = k * slope[j, i]
 
 
 @_njit
