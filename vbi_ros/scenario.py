@@ -701,14 +701,16 @@ def road_from_params(p: Mapping[str, Any]) -> RoadProfile:
 
 
 #: memory of a pass (bytes), measured with tracemalloc on the paper's bridge
-#: (bench-style probe: 20 s and 40 s passes, every vehicle model, smooth and ISO roads,
-#: 1 and 4 sub-steps; peak growth 365-381 B per internal step with the FE bridge, 1306 B
-#: with the modal bridge's 22 modes, 3434 B with 60, and about 85 B per sensor sample):
-#: per internal step the road input (x_c, r̄, r̄', r̄'', Δx) ...
-MEMORY_PER_STEP_ROAD = 176
+#: (test_long_runs' probe: 20 s and 40 s passes; growth per internal step 238 B with the
+#: FE bridge and a point contact on a smooth road, 398 B with the wheel on an ISO 8608
+#: road, 675 B with the modal bridge's 16 modes; about 100 B per sensor sample):
+#: per internal step and contact the road input (x_c, r̄, r̄', r̄'', Δx) ...
+MEMORY_PER_STEP_ROAD = 96
+#: ... the wheel envelope's per-position arrays when the wheel has a radius ...
+MEMORY_PER_STEP_ENVELOPE = 160
 #: ... and, per DOF of the contact (4 for fe, every mode for modal), the contact tables
-#: {N}, {N'}, {N''}, {p} and the DOF index, plus their temporaries while built ...
-MEMORY_PER_CONTACT_DOF = 56
+#: {N}, {N'}, {N''} and the DOF index ...
+MEMORY_PER_CONTACT_DOF = 40
 #: ... the per-sample output arrays of a whole pass (vbi-simulate) ...
 MEMORY_PER_SAMPLE = 100
 #: ... and what does not grow with the pass: road and wheel-envelope work blocks (up to
@@ -728,10 +730,12 @@ def _pass_samples(p: Mapping[str, Any]) -> int:
 
 def memory_per_step(p: Mapping[str, Any]) -> int:
     """Bytes per internal step: per wheel on the road (:func:`contact_count`: the scanning
-    vehicle's and the traffic's), :data:`MEMORY_PER_STEP_ROAD` + :data:`MEMORY_PER_CONTACT_DOF`
-    × the contact's DOFs (4 for ``fe``, every mode for ``modal``)."""
+    vehicle's and the traffic's), :data:`MEMORY_PER_STEP_ROAD` (+ :data:`MEMORY_PER_STEP_ENVELOPE`
+    when the scanning vehicle's wheels have a radius) + :data:`MEMORY_PER_CONTACT_DOF` × the
+    contact's DOFs (4 for ``fe``, every mode for ``modal``)."""
     width = resolved_modes(p) if p["bridge.model"] == "modal" else 4
-    return contact_count(p) * (MEMORY_PER_STEP_ROAD + MEMORY_PER_CONTACT_DOF * width)
+    road = MEMORY_PER_STEP_ROAD + (MEMORY_PER_STEP_ENVELOPE if any(r > 0 for r in _wheel_radii(p)) else 0)
+    return contact_count(p) * (road + MEMORY_PER_CONTACT_DOF * width)
 
 
 def memory_estimate(p: Mapping[str, Any]) -> int:
