@@ -510,6 +510,8 @@ def chunk_imu_counts(path: Path) -> list[int]:
 
 
 FLUSH_PERIOD = 0.5
+#: Fast DDS participant profile with a 2 s lease (the recorder trials' processes)
+SHORT_LEASE_PROFILE = Path(__file__).resolve().parent / "fastdds_short_lease.xml"
 READY = ("/vehicle/body/imu", "/vehicle/axle/imu", "/bridge/midspan")
 #: longest wait for a new recorder's first data (Fast-DDS issues #5053, #2811: a reader
 #: restarted after a crash can stay matched without data; seen here for 1.2-4 s, and under
@@ -549,7 +551,9 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
     # kills; Fast-DDS issues #5469, #5053, #2811): the middleware's fault, not the
     # recorder's, so the simulator and the recorders talk UDP here (the test's own
     # subscriber keeps both transports)
-    env = dict(env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    # ... and announce a 2 s lease, so that the killed recorders are dropped soon (after the
+    # default 20 s a new reader was still seen without data under heavy load)
+    env = dict(env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4", FASTRTPS_DEFAULT_PROFILES_FILE=str(SHORT_LEASE_PROFILE))
     rng = np.random.default_rng(6)
     trials = [(sig, float(rng.uniform(0.3, 2.0)))
               for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL) for _ in range(3)]
