@@ -144,9 +144,14 @@ CROSSING_1S = {"vehicle.start_position": 25.0, "simulation.real_time_factor": 1.
 
 def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs):
     """A reliable depth-10 subscriber that never spins (its own process) must not slow the
-    simulator down nor starve a healthy subscriber: exit 0 within the 1 s crossing + 3 s
-    (start-up excluded: from the first sample), all 1001 samples to the healthy one."""
+    simulator down nor starve a healthy subscriber: exit 0 within the 1 s crossing, the
+    end's wait for acknowledgements (bridge_sim.ACK_TIMEOUT, which a stalled reader may use
+    up: 1-2 s seen) and 1 s (start-up excluded: from the first sample), all 1001 samples to
+    the healthy one."""
+    from vbi_ros.nodes.bridge_sim import ACK_TIMEOUT
+
     node, ex = ros
+    exit_bound = 1.0 + ACK_TIMEOUT + 1.0
     stalled = start_process([sys.executable, "-c", STALLED_SUBSCRIBER, "60"], env, tmp_path)
     procs.append(stalled)
     assert wait_for_output(stalled, "never spinning", START_TIMEOUT), stalled.output()[1]
@@ -155,7 +160,7 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
         sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.wait_for_subscribers": 2})
         assert spin_until(ex, lambda: len(healthy) > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
         first = healthy.received[0]
-        spin_until(ex, lambda: not sim.alive(), 1.0 + 3.0)
+        spin_until(ex, lambda: not sim.alive(), exit_bound)
         ended = time.monotonic()
         last = healthy.received[-1]
         code = wait_exit(sim, 10.0)
@@ -172,7 +177,7 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
           f"healthy subscriber got {len(s)} samples, wall rate "
           f"{(len(s) - 1) / (healthy.received[-1] - healthy.received[0]):.1f} Hz")
     assert last - first == pytest.approx(1.0, abs=0.05), "the stalled reader slowed the publishing down"
-    assert ended - first <= 4.0, f"simulator took {ended - first:.2f} s for a 1 s crossing"
+    assert ended - first <= exit_bound, f"simulator took {ended - first:.2f} s for a 1 s crossing"
     assert len(s) == 1001 and s[0] == 0 and contiguous(s), (len(s), steps(s))
     assert "1001 samples published" in out + err
 
