@@ -168,12 +168,16 @@ STREAM_BLOCK = 64
 SENSOR_SAMPLING = ("filtered", "point", "average")
 
 
-def sample_from_columns(columns, i: int) -> SensorSample:
+def sample_from_columns(columns, i: int, axle_names: Sequence[str] | None = None) -> SensorSample:
     """The :class:`SensorSample` of row ``i`` of ``columns`` (the arrays or lists of
-    :meth:`VbiStepper.run`, named as :attr:`VbiStepper.output_fields`)."""
+    :meth:`VbiStepper.run`, named as :attr:`VbiStepper.output_fields`); ``axle_names`` the
+    prefixes of its per-axle columns (``front``, ``rear``), found from the column names
+    when None."""
     values = {name: float(columns[name][i]) for name in SAMPLE_FIELDS if name != "on_bridge"}
-    names = sorted({k.split("_", 1)[0] for k in columns if k.endswith("_axle_acc") and k != "axle_acc"},
-                   key=("front", "rear").index)
+    names = axle_names
+    if names is None:
+        names = sorted({k.split("_", 1)[0] for k in columns if k.endswith("_axle_acc") and k != "axle_acc"},
+                       key=("front", "rear").index)
     axles = tuple(AxleSample(**{f: float(columns[f"{a}_{f}"][i]) for f in AXLE_FIELDS}) for a in names)
     return SensorSample(on_bridge=bool(columns["on_bridge"][i]), axles=axles, **values)
 
@@ -314,6 +318,8 @@ class VbiStepper:
         self._coupling[:, :, 1] = self._phi @ self._response[:, :, 1] + np.diag(self._direct[:, 1])
         self._coupling[:, :, 2] = np.diag(self._direct[:, 2])
         self.n_contacts, self.n_vehicle_dofs = r, m
+        #: the prefixes of the per-axle output fields (two axles: front, rear; else none)
+        self._axle_prefixes = tuple(a for a in self.scan.axle_names if a)
         self._zs = np.zeros((3, m))          # (z, ż, z̈) of every vehicle DOF
 
     def _sensor_filter_design(self) -> None:
@@ -668,7 +674,7 @@ class VbiStepper:
     def output_fields(self) -> tuple[str, ...]:
         """The arrays of :meth:`run`: :data:`SAMPLE_FIELDS`, and for a two-axle vehicle
         ``<axle>_<field>`` for each of its axles (``front``, ``rear``) and :data:`AXLE_FIELDS`."""
-        extra = tuple(f"{a}_{f}" for a in self.scan.axle_names if a for f in AXLE_FIELDS)
+        extra = tuple(f"{a}_{f}" for a in self._axle_prefixes for f in AXLE_FIELDS)
         return SAMPLE_FIELDS + extra
 
     def _tables(self):
@@ -777,7 +783,7 @@ class VbiStepper:
             self._block_next = 0
         i = self._block_next
         self._block_next += 1
-        return sample_from_columns(block, i)
+        return sample_from_columns(block, i, self._axle_prefixes)
 
     def run(self, progress: Callable[[int], None] | None = None,
             max_samples: int | None = None) -> dict[str, np.ndarray]:
