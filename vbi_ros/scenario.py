@@ -40,8 +40,6 @@ __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODE
 
 #: implementations of the integration step (``solver.method``; VbiStepper's ``method``)
 SOLVER_METHODS = ("auto", "fast", "banded", "dense")
-#: what the accelerometers can report (``imu.sampling``; physics/sensor.py for filtered)
-IMU_SAMPLING = SENSOR_SAMPLING
 #: the damage zones' parameters (equal-length arrays, one entry per zone); bridge_sim takes a
 #: run-time change of them at its next pass start
 DAMAGE_PARAMETERS = ("bridge.damage.start", "bridge.damage.end", "bridge.damage.stiffness_loss")
@@ -196,7 +194,7 @@ SIMULATION_PARAMETERS = [
       "solver.substeps > 1, nothing to remove with 1: docs/physics.md), point (the instantaneous "
       "acceleration, as the paper: with sub-steps the bridge's modes above 1/(2 time_step) fold "
       "into the band) or average (the mean over the sensor period, an integrating sensor)",
-      choices=IMU_SAMPLING),
+      choices=SENSOR_SAMPLING),
 ]
 
 

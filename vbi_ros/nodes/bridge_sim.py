@@ -406,11 +406,11 @@ class BridgeSim(Node):
             in_group = 0                        # a pass starts a group
             self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published")
 
-    def _wait_acked(self, timeout: float, publishers=None) -> None:
+    def _wait_acked(self, timeout: float) -> None:
         """Wait until every reliable reader has acknowledged what was published, at most
         ``timeout`` s in all (a reader that died is dropped only when its lease ends)."""
         deadline = time.monotonic() + timeout
-        for pub in publishers or (self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub):
+        for pub in (self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub):
             left = deadline - time.monotonic()
             if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
                 return

@@ -44,7 +44,7 @@ except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
 
 __all__ = ["fast_available", "advance_steps", "record_samples", "sample_row", "StepperTables", "stepper_tables",
-           "SensorFilter", "no_filter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
+           "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
            "unit_solve2"]
 
 
@@ -756,16 +756,11 @@ class SensorFilter(NamedTuple):
     ``scipy.signal.sosfilt`` takes them; ``state`` float64 (S, 2, C) their transposed
     direct-form II state per filtered column (updated in place: the ``zi`` of ``sosfilt``
     along axis 0 of a (steps, C) record); ``columns`` int64 (C,) the row entries filtered.
-    No columns: no filter (:func:`no_filter`)."""
+    No columns: no filter (``record_samples`` without one)."""
 
     sos: np.ndarray
     state: np.ndarray
     columns: np.ndarray
-
-
-def no_filter() -> SensorFilter:
-    """The :class:`SensorFilter` of point samples (nothing filtered)."""
-    return SensorFilter(np.zeros((1, 6)), np.zeros((1, 2, 0)), np.zeros(0, np.int64))
 
 
 @_inline
@@ -921,4 +916,5 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
     _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, True, t, filt)
 
 
-_NO_FILTER = no_filter()
+#: the SensorFilter of point samples (nothing filtered)
+_NO_FILTER = SensorFilter(np.zeros((1, 6)), np.zeros((1, 2, 0)), np.zeros(0, np.int64))
