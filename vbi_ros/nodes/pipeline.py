@@ -40,7 +40,8 @@ from ..ros_glue import latched_qos, package_executable
 from .launcher import NODES
 from .scan_processes import RESULT_WAIT, scan_processes
 
-__all__ = ["CHILD_CPU_SECONDS", "DamageSwitch", "PipelineListener", "ScanResult", "executable", "poll_child",
+__all__ = ["CHILD_CPU_SECONDS", "DamageSwitch", "PipelineListener", "ScanResult", "configured_passes", "executable",
+           "poll_child",
            "run_scan", "stop_child"]
 
 
@@ -235,6 +236,18 @@ def monitor_progress(database: str | Path) -> tuple[int, str]:
                             for m, lv, shift in rows)
 
 
+def configured_passes(config: str) -> int:
+    """``simulation.passes`` of a parameter file's bridge_sim section (1 if the file is
+    refused: bridge_sim then reports why and exits)."""
+    from ..params import ParameterError, load_parameter_file
+    from ..scenario import BRIDGE_SIM_SCHEMA
+
+    try:
+        return int(load_parameter_file(config, BRIDGE_SIM_SCHEMA)["simulation.passes"])
+    except (ParameterError, OSError):
+        return 1
+
+
 def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, timeout: float = 600.0,
              ros_args=(), namespace: str = "/", passes: int | None = None, real_time_factor: float | None = None,
              monitor: str | None = None, damage_at_pass: int | None = None, damage_zones: dict | None = None,
@@ -284,10 +297,13 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
         if poll_child(sim) is None:
             log("vbi-scan: simulator did not finish in time; stopping")
         elif sim.returncode == 0:
-            # the identifier closes the crossing when the wheel leaves the bridge or
-            # the stream stops; give it a moment to publish the estimate
+            # the identifier closes a crossing when the wheel leaves the bridge or the
+            # stream stops, and may still be working through the last pass's samples:
+            # wait for the estimate of every pass (a loaded machine may take seconds)
+            expected = passes if passes is not None else configured_passes(cfg)
             end = time.monotonic() + RESULT_WAIT
-            while not listener.crossings and time.monotonic() < end:
+            while (len(listener.crossings) < expected and poll_child(procs["identifier"]) is None
+                   and time.monotonic() < end):
                 time.sleep(0.05)
             time.sleep(1.2)  # one more diagnostics period after the crossing
             end = time.monotonic() + RESULT_WAIT     # the monitor stores what the listener saw
