@@ -78,9 +78,11 @@ def test_shipped_imu_matches_the_simulator(shipped):
     for topic, name in (("/vehicle/body/imu", "body_acc"), ("/vehicle/axle/imu", "axle_acc")):
         m = msgs[topic]
         z = np.array([x.linear_acceleration.z for x in m])
-        # a fresh run reproduces the recording (make bag) to the last bits; 1e-9 m/s² leaves
-        # room for BLAS rounding differences between machines and catches any float32 storage
-        np.testing.assert_allclose(z, ref[name] + g, rtol=0, atol=1e-9, err_msg=topic)
+        # a fresh run reproduces the recording (make bag) to round-off: on another CPU the
+        # compiled kernel's rounding differs (fused multiply-adds, vector width; an AMD znver3
+        # against the recording machine: up to 1.1e-9 m/s² on the axle, at half the samples,
+        # the numpy path 0.8e-9), so 1e-8 m/s², which still catches float32 storage (~1e-6)
+        np.testing.assert_allclose(z, ref[name] + g, rtol=0, atol=1e-8, err_msg=topic)
         t = np.array([stamp(x) for x in m])
         np.testing.assert_allclose(t, ref["t"], atol=1e-9)
         assert all(x.orientation_covariance[0] == -1.0 for x in m[:10])
