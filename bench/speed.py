@@ -9,7 +9,8 @@
    for the paper case, with ``method: banded``, measured alternately in this process;
    then where the time of a kernel run goes (exclusive wall time per part, from timers
    wrapped around the functions doing each part), the marginal cost per simulated
-   second, and the one-time costs of a fresh process (imports, numba start-up).
+   second, and the one-time costs of a fresh process (imports, numba start-up); then
+   ``vbi-simulate`` itself as separate processes (default, ``method: banded``, modal).
 2. Integration alone: wall time and real-time factor of the crossing at 1 and 4
    sub-steps for the compiled kernel ("fast"), the numpy/LAPACK banded path and a naive
    dense solve of the paper's matrix form, all in this run; road/envelope preparation
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
 import subprocess
 import sys
@@ -194,6 +196,46 @@ def whole_run_tables(base, quick: bool) -> None:
     print(f"{'one-time cost of the first run':>44} {1e3 * (t['first'] - t['second']):8.1f} ms")
 
 
+#: vbi-simulate as a user runs it: one process per run, the paper case with the default
+#: kernel, with ``solver.method=banded`` (the numpy/LAPACK reference path) and on the modal bridge
+COMMAND_CASES = {"fe, default": [], "fe, banded": ["--set", "solver.method=banded"],
+                 "modal 10": ["--set", "bridge.model=modal", "--set", "bridge.modes=10"]}
+_REPORTED = re.compile(r"over ([0-9.]+) s simulated in ([0-9.]+) s wall \(([0-9.]+)× real time"
+                       r"(?:; ([0-9.]+) s of it)?")
+
+
+def command_runs(quick: bool) -> None:
+    """``vbi-simulate config/paper.yaml`` as separate processes, the cases alternated: the
+    process's wall time (interpreter, imports, numba start-up, run, .npz) and the run's
+    own line (its wall time, the numba start-up part of it, real-time factor)."""
+    import tempfile
+
+    print()
+    print("vbi-simulate as a command (a fresh process per run, cases alternated; medians)")
+    rows = {name: [] for name in COMMAND_CASES}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(3 if quick else 5):
+            for name, extra in COMMAND_CASES.items():
+                t0 = time.perf_counter()
+                res = subprocess.run([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
+                                      "--out", f"{tmp}/run.npz", "--overwrite", *extra],
+                                     capture_output=True, text=True, cwd=ROOT, check=True)
+                process = time.perf_counter() - t0
+                sim, wall, _, startup = _REPORTED.search(res.stdout).groups()
+                rows[name].append((process, float(wall), float(startup or 0.0), float(sim)))
+    print(f"{'case':>12} {'process s':>10} {'run s':>8} {'start-up s':>11} {'RTF run':>8} "
+          f"{'RTF w/o start-up':>17} {'RTF process':>12}")
+    med = {}
+    for name, runs in rows.items():
+        process, wall, startup, sim = (statistics.median(r[i] for r in runs) for i in range(4))
+        med[name] = (process, wall, wall - startup)
+        print(f"{name:>12} {process:10.3f} {wall:8.3f} {startup:11.3f} {sim / wall:8.1f} "
+              f"{sim / (wall - startup):17.1f} {sim / process:12.1f}")
+    fast, banded = med["fe, default"], med["fe, banded"]
+    print("banded / default time ratio: process "
+          f"{banded[0] / fast[0]:.1f}, run {banded[1] / fast[1]:.1f}, run without start-up {banded[2] / fast[2]:.1f}")
+
+
 def marginal_cost(cases, quick: bool) -> None:
     """Cost per simulated second on the bridge: whole runs of 3 s and 6 s alternated
     (both with the wheel on the deck throughout); the difference is what each further
@@ -245,6 +287,7 @@ def main() -> int:
         stepper_from_params(dict(params, **{"simulation.duration": 0.01}), method="fast").run()
 
     whole_run_tables(base, args.quick)
+    command_runs(args.quick)
     print()
     print("Integration alone: paper crossing (config/paper.yaml: wheel_two_mass, ISO 8608 class "
           f"{base['road.iso_class']}, 40 elements, 6 s simulated)")

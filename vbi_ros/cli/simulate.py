@@ -120,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
+        startup = compiler_startup()
         result = simulate(params, progress=not args.quiet)
         wall = time.perf_counter() - start
         tmp = out.with_name(out.name + ".partial.npz")
@@ -129,12 +130,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vbi-simulate: configuration error: {exc}", file=sys.stderr)
         return 2
     if not args.quiet:
-        print(summary(params, result, wall, out))
+        print(summary(params, result, wall, out, startup))
     return 0
 
 
-def summary(params: dict, r: dict[str, np.ndarray], wall: float, out: Path) -> str:
-    """Short text summary: model frequencies, peak responses, wall time."""
+def compiler_startup() -> float:
+    """Seconds spent bringing up the compiled kernels' compiler: ``import numba`` and its
+    CPU target, once per process (~0 afterwards).  Part of a run's wall time, reported
+    apart because a longer run does not pay it again (docs/performance.md)."""
+    start = time.perf_counter()
+    from ..physics._fast import start_compiler
+
+    start_compiler()
+    return time.perf_counter() - start
+
+
+def summary(params: dict, r: dict[str, np.ndarray], wall: float, out: Path, startup: float = 0.0) -> str:
+    """Short text summary: model frequencies, peak responses, wall time (``startup``: the
+    part of ``wall`` that was the process's one-time compiler start-up)."""
     from ..physics.beam import analytical_frequencies
 
     fa = analytical_frequencies(params["bridge.length"], params["bridge.elastic_modulus"],
@@ -170,7 +183,9 @@ def summary(params: dict, r: dict[str, np.ndarray], wall: float, out: Path) -> s
     lines += [f"{label:<{width}}= {value}" for label, value in rows]
     lines += [
         f"{r['t'].size} samples over {sim_time:.3f} s simulated in {wall:.3f} s wall "
-        f"({sim_time / wall if wall > 0 else float('inf'):.1f}× real time)",
+        f"({sim_time / wall if wall > 0 else float('inf'):.1f}× real time"
+        + (f"; {startup:.3f} s of it the process's one-time numba start-up, {sim_time / (wall - startup):.0f}× "
+           "without" if startup > 0.01 and wall > startup else "") + ")",
         f"wrote {out}",
     ]
     return "\n".join(lines)

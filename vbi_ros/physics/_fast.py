@@ -43,8 +43,8 @@ except ImportError:  # pragma: no cover
     numba = None
     _HAVE_NUMBA = False
 
-__all__ = ["fast_available", "advance_steps", "record_samples", "sample_row", "StepperTables", "stepper_tables",
-           "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
+__all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
+           "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
            "unit_solve2"]
 
 
@@ -129,6 +129,22 @@ class StepperTables(NamedTuple):
 def fast_available() -> bool:
     """True if numba is importable (the compiled kernel can be used)."""
     return _HAVE_NUMBA
+
+
+def start_compiler() -> float:
+    """Bring up numba's CPU target (its typing and lowering registries), the one-time
+    set-up that the first compiled call of a process does otherwise (0.1-0.3 s here, on
+    top of the 0.2-0.4 s ``import numba`` this module costs); the seconds it took, ~0
+    after the first call or without numba.  Lets a caller report it apart from the run."""
+    if not _HAVE_NUMBA:  # pragma: no cover
+        return 0.0
+    import time
+
+    from numba.core.registry import cpu_target
+
+    start = time.perf_counter()
+    cpu_target.target_context.refresh()
+    return time.perf_counter() - start
 
 
 def _njit(fn):
