@@ -199,9 +199,11 @@ def run_pipeline(rtf: float, tmp: Path, baseline: str | None = None) -> dict:
                 os.environ["PYTHONPATH"] = old_path
     reader = BagReader(bag)
     times = [m.publish_time for _topic, m in reader.messages(["/vehicle/body/imu"])]
-    recorded = {}
-    for topic, _m in reader.messages(["/" + t.lstrip("/") for t in RECORDER_TOPICS]):
+    recorded, span = {}, {}          # span: first and last log time of each topic
+    for topic, m in reader.messages(["/" + t.lstrip("/") for t in RECORDER_TOPICS]):
         recorded[topic] = recorded.get(topic, 0) + 1
+        first, last = span.get(topic, (m.log_time, m.log_time))
+        span[topic] = (min(first, m.log_time), max(last, m.log_time))
     text = log.read_text(errors="replace")
     published = [int(n) for n in re.findall(r"pass \d+ done: (\d+) samples published", text)]
     n = published[-1] if published else float("nan")
@@ -214,7 +216,11 @@ def run_pipeline(rtf: float, tmp: Path, baseline: str | None = None) -> dict:
         "wall": wall, "rtf": (len(times) - 1) * FLOOR_DT / wall if len(times) > 1 else float("nan"),
         "published": n, "identifier_got": got, "imu_recorded": len(times),
         "recorded": sum(recorded.values()), "expected_recorded": expected_rec,
-        "short_topics": {k: v for k, v in recorded.items()
+        # a short topic: its count and where its recording starts and ends against the whole
+        # bag's (ms of log time), so a late subscription tells from a drop in the stream
+        "short_topics": {k: (v, round(1e-6 * (span[k][0] - min(a for a, _ in span.values())), 1),
+                             round(1e-6 * (max(b for _, b in span.values()) - span[k][1]), 1))
+                         for k, v in recorded.items()
                          if v != (n if k != "/vehicle/odom" else (n + FLOOR_ODOM_EVERY - 1) // FLOOR_ODOM_EVERY)},
         "cpu": {r: sampler.share(r, t0, t1) for r in ROLES},
         "main": {r: sampler.share(r, t0, t1, 1) for r in ROLES},
