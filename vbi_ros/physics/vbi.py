@@ -76,7 +76,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from .vehicle import Vehicle
 
 __all__ = ["AxleSample", "SensorSample", "VbiStepper", "SAMPLE_FIELDS", "AXLE_FIELDS", "SENSOR_SAMPLING",
-           "sample_from_columns"]
+           "sample_from_columns", "samples_from_columns"]
 
 # Newmark average acceleration
 BETA = 0.25
@@ -180,6 +180,19 @@ def sample_from_columns(columns, i: int, axle_names: Sequence[str] | None = None
                        key=("front", "rear").index)
     axles = tuple(AxleSample(**{f: float(columns[f"{a}_{f}"][i]) for f in AXLE_FIELDS}) for a in names)
     return SensorSample(on_bridge=bool(columns["on_bridge"][i]), axles=axles, **values)
+
+
+def samples_from_columns(columns, axle_names: Sequence[str]) -> list[SensorSample]:
+    """Every row of ``columns`` (lists of Python values, as :func:`sample_from_columns`
+    takes them) as a :class:`SensorSample`: the same values, built positionally (a few µs
+    less per sample than one :func:`sample_from_columns` call each, for streaming)."""
+    scalars = [columns[name] for name in SAMPLE_FIELDS]
+    if axle_names:
+        per_axle = [list(map(AxleSample, *[columns[f"{a}_{f}"] for f in AXLE_FIELDS])) for a in axle_names]
+        axles = list(zip(*per_axle))
+    else:
+        axles = [()] * len(columns["t"])
+    return list(map(SensorSample, *scalars, axles))
 
 
 def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
@@ -436,6 +449,7 @@ class VbiStepper:
         self._filter = None                     # the anti-alias state, set by the first sample
         self._block: dict[str, list] | None = None   # samples advance() integrated ahead
         self._block_next = 0
+        self._block_samples: list[SensorSample] = []
         # one extra "ground" entry (index n) that stays 0: see _contact_tables
         self.u = np.zeros(n + 1)
         self.vel = np.zeros(n + 1)
@@ -780,10 +794,11 @@ class VbiStepper:
             if len(cols["t"]) == 0:
                 return None
             self._block = block = {k: v.tolist() for k, v in cols.items()}
+            self._block_samples = samples_from_columns(block, self._axle_prefixes)
             self._block_next = 0
         i = self._block_next
         self._block_next += 1
-        return sample_from_columns(block, i, self._axle_prefixes)
+        return self._block_samples[i]
 
     def run(self, progress: Callable[[int], None] | None = None,
             max_samples: int | None = None) -> dict[str, np.ndarray]:
