@@ -41,8 +41,7 @@ from .launcher import NODES
 from .scan_processes import RESULT_WAIT, scan_processes
 
 __all__ = ["CHILD_CPU_SECONDS", "DamageSwitch", "PipelineListener", "ScanResult", "configured_passes", "executable",
-           "poll_child",
-           "run_scan", "stop_child"]
+           "poll_child", "run_scan", "stop_child"]
 
 
 def executable(name: str) -> list[str]:
