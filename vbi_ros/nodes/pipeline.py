@@ -11,8 +11,9 @@ not on PyPI; ``launch/scan.launch.py`` mirrors it).  From one parameter file it 
 
 (every node but the simulator with ``use_sim_time``: :mod:`vbi_ros.nodes.scan_processes`),
 
-waits until the simulator has finished its passes and the identifier has published the
-crossing's estimate on ``identification/crossing_frequencies``, stops the rest (SIGINT,
+waits until the simulator has finished its passes and the identifier has published every
+pass's estimate on ``identification/crossing_frequencies`` (at most
+:data:`~vbi_ros.nodes.scan_processes.RESULT_WAIT` after the simulator exits), stops the rest (SIGINT,
 then SIGTERM, then SIGKILL) and returns a :class:`ScanResult`: the true bridge
 frequencies (``bridge/modal_frequencies``, ground truth the identifier never sees), the
 identified ones, exit codes, CPU seconds and the identifier's last diagnostics.  With a
