@@ -17,8 +17,8 @@ simulator publishes ``/clock`` and stamps everything with it, so the identifier'
 diagnostics, the recorder's log times and the live view's share that time base
 (docs/conventions.md, "Time bases").
 
-After the simulator exits, the scan ends once the identifier has published the
-crossing's estimate: ``vbi-scan`` watches for it (at most :data:`RESULT_WAIT`); a launch
+After the simulator exits, the scan ends once the identifier has published every
+pass's estimate: ``vbi-scan`` watches for them (at most :data:`RESULT_WAIT`); a launch
 file cannot watch a topic, so it waits :func:`result_delay` before shutting down.
 """
 from __future__ import annotations
