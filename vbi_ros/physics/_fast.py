@@ -140,10 +140,13 @@ def start_compiler() -> float:
         return 0.0
     import time
 
-    from numba.core.registry import cpu_target
-
     start = time.perf_counter()
-    cpu_target.target_context.refresh()
+    try:        # numba's own API for it (stable since 0.4x); without it the first call does it
+        from numba.core.registry import cpu_target
+
+        cpu_target.target_context.refresh()
+    except (ImportError, AttributeError):  # pragma: no cover
+        pass
     return time.perf_counter() - start
 
 
