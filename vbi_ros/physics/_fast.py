@@ -131,23 +131,19 @@ def fast_available() -> bool:
     return _HAVE_NUMBA
 
 
-def start_compiler() -> float:
+def start_compiler() -> None:
     """Bring up numba's CPU target (its typing and lowering registries), the one-time
     set-up that the first compiled call of a process does otherwise (0.1-0.3 s here, on
-    top of the 0.2-0.4 s ``import numba`` this module costs); the seconds it took, ~0
-    after the first call or without numba.  Lets a caller report it apart from the run."""
+    top of the 0.2-0.4 s ``import numba`` this module costs; nothing after the first call
+    or without numba).  Lets a caller time it apart from the run."""
     if not _HAVE_NUMBA:  # pragma: no cover
-        return 0.0
-    import time
-
-    start = time.perf_counter()
+        return
     try:        # numba's own API for it (stable since 0.4x); without it the first call does it
         from numba.core.registry import cpu_target
 
         cpu_target.target_context.refresh()
     except (ImportError, AttributeError):  # pragma: no cover
         pass
-    return time.perf_counter() - start
 
 
 def _njit(fn):

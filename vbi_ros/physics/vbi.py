@@ -76,7 +76,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from .vehicle import Vehicle
 
 __all__ = ["AxleSample", "SensorSample", "VbiStepper", "SAMPLE_FIELDS", "AXLE_FIELDS", "SENSOR_SAMPLING",
-           "sample_from_columns", "samples_from_columns"]
+           "samples_from_columns"]
 
 # Newmark average acceleration
 BETA = 0.25
@@ -168,24 +168,11 @@ STREAM_BLOCK = 64
 SENSOR_SAMPLING = ("filtered", "point", "average")
 
 
-def sample_from_columns(columns, i: int, axle_names: Sequence[str] | None = None) -> SensorSample:
-    """The :class:`SensorSample` of row ``i`` of ``columns`` (the arrays or lists of
-    :meth:`VbiStepper.run`, named as :attr:`VbiStepper.output_fields`); ``axle_names`` the
-    prefixes of its per-axle columns (``front``, ``rear``), found from the column names
-    when None."""
-    values = {name: float(columns[name][i]) for name in SAMPLE_FIELDS if name != "on_bridge"}
-    names = axle_names
-    if names is None:
-        names = sorted({k.split("_", 1)[0] for k in columns if k.endswith("_axle_acc") and k != "axle_acc"},
-                       key=("front", "rear").index)
-    axles = tuple(AxleSample(**{f: float(columns[f"{a}_{f}"][i]) for f in AXLE_FIELDS}) for a in names)
-    return SensorSample(on_bridge=bool(columns["on_bridge"][i]), axles=axles, **values)
-
-
 def samples_from_columns(columns, axle_names: Sequence[str]) -> list[SensorSample]:
-    """Every row of ``columns`` (lists of Python values, as :func:`sample_from_columns`
-    takes them) as a :class:`SensorSample`: the same values, built positionally (a few µs
-    less per sample than one :func:`sample_from_columns` call each, for streaming)."""
+    """Every row of ``columns`` (the outputs of :meth:`VbiStepper.run` as lists of Python
+    values, named as :attr:`VbiStepper.output_fields`) as a :class:`SensorSample`;
+    ``axle_names`` the prefixes of its per-axle columns (``front``, ``rear``; empty for one
+    axle).  Built positionally, a whole block at once (the streaming path)."""
     scalars = [columns[name] for name in SAMPLE_FIELDS]
     if axle_names:
         per_axle = [list(map(AxleSample, *[columns[f"{a}_{f}"] for f in AXLE_FIELDS])) for a in axle_names]
