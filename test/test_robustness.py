@@ -450,7 +450,9 @@ def test_identifier_odometry_separates_passes_in_a_row(ros, env, tmp_path, procs
     sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.passes": 2,
                                                             "simulation.wait_for_subscribers": 1})
     assert wait_exit(sim, 60.0) == 0, sim.output()[1]
-    spin_until(ex, lambda: diags.msgs and diag_values(diags.msgs[-1])["crossings"] != "0"
+    # both crossings' estimates (a loaded identifier may still be in pass 2 when the
+    # simulator exits: "any crossing, not in one" also holds between the two)
+    spin_until(ex, lambda: len(crossing.msgs) >= 2 and diags.msgs
                and diag_values(diags.msgs[-1])["in_crossing"] == "false", 5.0)
     spin_until(ex, lambda: False, 1.2)
     out, err = stop_process(ident)
