@@ -206,6 +206,38 @@ def test_player_clock_agrees_with_the_replayed_stamps(scan, env, tmp_path, name)
     assert len(reliable) >= len(best_effort)
 
 
+def test_wait_for_readers_waits_until_every_count_settles(monkeypatch):
+    """The publishers' start rule (bridge_sim, player): after the awaited readers match,
+    a third reader's ``/clock`` subscription that arrives late restarts the settle time;
+    the wait ends SETTLE s after the last change.  Without the awaited readers it gives
+    up at the timeout and says so (False)."""
+    from vbi_ros.nodes import launcher
+
+    monkeypatch.setattr(launcher, "running", lambda: True)
+    t0 = time.monotonic()
+    # (s after start, count): the Imu readers and /clock's three readers matching one by one
+    imu_counts = [(0.05, 1), (0.10, 2)]
+    clock_counts = [(0.08, 1), (0.15, 2), (0.40, 3)]
+
+    class Pub:
+        def __init__(self, timeline):
+            self.timeline = timeline
+
+        def get_subscription_count(self):
+            now = time.monotonic() - t0
+            return max([c for at, c in self.timeline if at <= now], default=0)
+
+    imu, clock = Pub(imu_counts), Pub(clock_counts)
+    assert launcher.wait_for_readers(lambda: imu.get_subscription_count() >= 2, [imu, clock], 5.0,
+                                     lambda: time.sleep(0.01))
+    waited = time.monotonic() - t0
+    assert clock.get_subscription_count() == 3
+    assert 0.40 + launcher.SETTLE <= waited < 0.40 + launcher.SETTLE + 1.0, waited
+    t1 = time.monotonic()
+    assert not launcher.wait_for_readers(lambda: False, [imu, clock], 0.2, lambda: time.sleep(0.01))
+    assert 0.2 <= time.monotonic() - t1 < 1.2
+
+
 def test_recorder_sim_log_time_rules(tmp_path):
     """The recorder's ``sim`` rule on hand-made messages (in this process, no graph): what
     comes before the first /clock is held and logged at it (a recorder joining a running

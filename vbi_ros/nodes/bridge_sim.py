@@ -93,7 +93,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, String
 
 from vbi_ros import frames
-from vbi_ros.nodes.launcher import run_node, running, spin_until_stopped
+from vbi_ros.nodes.launcher import run_node, running, spin_until_stopped, wait_for_readers
 from vbi_ros.nodes.ros_parameters import declare_schema
 from vbi_ros.nodes.wire import CdrTemplate
 from vbi_ros.physics.vehicle import TWO_AXLE_MODELS
@@ -123,8 +123,6 @@ from vbi_ros.scenario import (
 SENSOR_DEPTH = 10000
 #: after a stall, samples go out at most this many times faster than real time until on schedule
 CATCH_UP = 2.0
-#: before the first sample, the subscriptions' matches must stay unchanged this long (s)
-SETTLE = 0.3
 #: longest wall time (s) between two executor spins, paced or not (each costs 0.2-0.5 ms),
 #: and the wait before a release long enough to spin anyway
 SPIN_PERIOD = 0.1
@@ -319,27 +317,16 @@ class BridgeSim(Node):
     def wait_for_subscribers(self, executor) -> None:
         """Spin until ``simulation.wait_for_subscribers`` readers listen to the body IMU
         (at most ``simulation.wait_timeout``), then until no sensor stream's match count
-        has changed for ``SETTLE`` s (the same readers subscribing to the other topics; a
-        recorder finds them on the graph one by one), within the same timeout."""
+        has changed for ``launcher.SETTLE`` s (:func:`~vbi_ros.nodes.launcher.wait_for_readers`)."""
         want = self.params["simulation.wait_for_subscribers"]
         if want <= 0:
             return
-        deadline = time.monotonic() + self.params["simulation.wait_timeout"]
-        while running() and self.body_pub.get_subscription_count() < want:
-            if time.monotonic() > deadline:
-                self.get_logger().warning(
-                    f"only {self.body_pub.get_subscription_count()} of {want} subscribers after "
-                    f"{self.params['simulation.wait_timeout']:g} s; starting anyway")
-                return
-            executor.spin_once(timeout_sec=0.05)
-        counts, changed = None, time.monotonic()
-        while running() and time.monotonic() < deadline:
-            now = [pub.get_subscription_count() for pub in self.stream_pubs]
-            if now != counts:
-                counts, changed = now, time.monotonic()
-            elif time.monotonic() - changed >= SETTLE:
-                return
-            executor.spin_once(timeout_sec=0.05)
+        timeout = self.params["simulation.wait_timeout"]
+        if not wait_for_readers(lambda: self.body_pub.get_subscription_count() >= want, self.stream_pubs,
+                                timeout, lambda: executor.spin_once(timeout_sec=0.05)):
+            self.get_logger().warning(
+                f"only {self.body_pub.get_subscription_count()} of {want} subscribers after "
+                f"{timeout:g} s; starting anyway")
 
     def run(self, executor) -> None:
         """Every pass: step, publish, pace; callbacks serviced in between.  Then, unless

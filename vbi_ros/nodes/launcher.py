@@ -44,9 +44,13 @@ from __future__ import annotations
 import importlib
 import signal
 import sys
+import time
 
 #: ``{"signal": None}`` until SIGINT or SIGTERM arrives, then that signal's number
 STOP: dict = {"signal": None}
+#: before a publishing node's first message, its publishers' match counts must stay
+#: unchanged this long (s): :func:`wait_for_readers`
+SETTLE = 0.3
 
 #: node executable name -> module (``python -m <module>`` runs the same node); the one
 #: table used by the console scripts, ``vbi-scan`` and ``bench/soak.py``
@@ -87,7 +91,8 @@ HELP = {
                 "/diagnostics, monitoring/status and monitoring/estimates."),
 }
 
-__all__ = ["NODES", "STOP", "NodeFailure", "install", "run_node", "running", "spin_until_stopped"]
+__all__ = ["NODES", "SETTLE", "STOP", "NodeFailure", "install", "run_node", "running", "spin_until_stopped",
+           "wait_for_readers"]
 
 
 class NodeFailure(Exception):
@@ -117,6 +122,30 @@ def spin_until_stopped(executor, timeout_sec: float = 0.1) -> None:
     """Service the executor's callbacks until :func:`running` turns false."""
     while running():
         executor.spin_once(timeout_sec=timeout_sec)
+
+
+def wait_for_readers(ready, publishers, timeout: float, pause) -> bool:
+    """Wait until ``ready()`` (the readers a node was told to wait for are matched), then
+    until no publisher in ``publishers`` has changed its subscription count for
+    :data:`SETTLE` s: the same readers subscribe to the node's other topics (``/clock``,
+    the other streams) one by one as discovery finds them.  ``pause()`` is called between
+    looks (spin the executor, or sleep).  All within ``timeout`` s; returns False if
+    ``ready()`` did not hold by then (the caller warns and starts anyway), True otherwise
+    (also when a stop arrives or the settling runs out of time)."""
+    deadline = time.monotonic() + timeout
+    while running() and not ready():
+        if time.monotonic() > deadline:
+            return False
+        pause()
+    counts, changed = None, time.monotonic()
+    while running() and time.monotonic() < deadline:
+        now = [pub.get_subscription_count() for pub in publishers]
+        if now != counts:
+            counts, changed = now, time.monotonic()
+        elif time.monotonic() - changed >= SETTLE:
+            break
+        pause()
+    return True
 
 
 def _report(name: str, exc: NodeFailure) -> None:

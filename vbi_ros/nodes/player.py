@@ -27,7 +27,8 @@ Which case, :func:`clock_source` decides from the first reference messages (the 
 1-hour rule as :mod:`vbi_ros.nodes.time_bases`) and the log says.  ``/clock`` is
 published reliable (:func:`vbi_ros.ros_glue.clock_qos`): rclpy's best-effort depth-1
 time source and reliable subscribers both receive it.  ``wait_for_subscribers`` waits
-until every publisher has that many subscribers before the first message.
+until every publisher has that many subscribers, and then until no match count,
+``/clock``'s included, has changed for a settle time, before the first message.
 
 The whole bag is validated before anything is published; a missing, empty, truncated
 or corrupt file prints ``player: error: <file>: <reason>`` on stderr and exits 1, never a
@@ -52,7 +53,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from vbi_ros import bag as bagmod
-from vbi_ros.nodes.launcher import NodeFailure, run_node, running
+from vbi_ros.nodes.launcher import NodeFailure, run_node, running, wait_for_readers
 from vbi_ros.nodes.ros_parameters import declare_schema
 from vbi_ros.nodes.time_bases import cdr_stamp_ns, same_time_base, stamp_first
 from vbi_ros.params import Parameter, ParameterError, ParameterSchema, StringArrayParameter
@@ -175,17 +176,17 @@ class Player(Node):
         log.info("played " + ", ".join(f"{n} {c}" for n, c in self.published.items()))
 
     def _wait_for_subscribers(self) -> None:
+        """Wait until every publisher has ``wait_for_subscribers`` readers, then until no
+        publisher's match count, ``/clock``'s included, has changed for ``launcher.SETTLE``
+        s (:func:`~vbi_ros.nodes.launcher.wait_for_readers`); at most ``wait_timeout`` s."""
         want, timeout = self.values["wait_for_subscribers"], self.values["wait_timeout"]
         if want <= 0:
             return
-        deadline = time.monotonic() + timeout
-        while running() and any(p.get_subscription_count() < want for p in self.pubs.values()):
-            if time.monotonic() > deadline:
-                self.get_logger().warning(
-                    f"not every topic has {want} subscriber(s) after {timeout:g} s; playing anyway")
-                return
-            time.sleep(0.02)
-        time.sleep(0.3)      # let the readers finish matching
+        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub is not None else [])]
+        if not wait_for_readers(lambda: all(p.get_subscription_count() >= want for p in self.pubs.values()),
+                                pubs, timeout, lambda: time.sleep(0.02)):
+            self.get_logger().warning(
+                f"not every topic has {want} subscriber(s) after {timeout:g} s; playing anyway")
 
     def _play_once(self) -> bool:
         """One pass over the bag: message k goes out at ``wall0 + (log_time_k - log_time_0) / rate``,
