@@ -8,7 +8,7 @@ PIP    := $(VENV)/bin/pip
 CONFIG ?= config/paper.yaml
 OUT    ?= results
 
-.PHONY: setup setup-test scan test bench bag clean
+.PHONY: setup setup-test bytecode scan test bench bag clean
 
 $(VENV)/.runtime: requirements.txt setup.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,22 +24,29 @@ $(VENV)/.test: $(VENV)/.runtime requirements-test.txt
 setup: $(VENV)/.runtime
 setup-test: $(VENV)/.test
 
+# byte-compile the package where the editable install reads it (the source tree), as a
+# regular install would: with PYTHONDONTWRITEBYTECODE set, every process (each node,
+# each vbi-simulate) would otherwise compile every module it imports again, 0.1-0.3 s
+# each start; only what changed since the last run is compiled again
+bytecode: setup
+	$(PY) -m compileall -q vbi_ros
+
 # the full scan: simulator, identifier and recorder as separate ROS 2 processes over DDS
 # (on this machine only: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); prints the table of
 # true vs identified frequencies; the bag goes to results/scan_bag (replaced each run)
-scan: setup
+scan: setup bytecode
 	mkdir -p $(OUT)
 	rm -rf $(OUT)/scan_bag
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	  $(VENV)/bin/vbi-scan $(CONFIG) --record $(OUT)/scan_bag --json $(OUT)/scan.json
 
 # regenerate the shipped bag (bags/paper_crossing): one crossing of the paper case, recorded
-bag: setup
+bag: setup bytecode
 	rm -rf bags/paper_crossing
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	  $(VENV)/bin/vbi-scan config/paper.yaml --record bags/paper_crossing --json bags/paper_crossing.json
 
-test: setup-test
+test: setup-test bytecode
 	$(PY) -m pytest -q --timeout=600
 
 bench: setup

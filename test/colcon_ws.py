@@ -60,6 +60,7 @@ def build_workspace(root: Path, env: Mapping[str, str] | None = None) -> Path:
     proc = subprocess.run([str(COLCON), "build"],
                           cwd=ws, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
     assert proc.returncode == 0, f"colcon build failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    byte_compile(ws)
     warm_numba_cache(ws, env)
     return ws
 
@@ -81,6 +82,15 @@ for name, sampling, model in cases:
     st = stepper_from_params(p)
     st.advance(); st.advance(); st.reset(); st.run()
 """
+
+
+def byte_compile(ws: Path) -> None:
+    """Byte-compile the installed package, as ``colcon build`` does unless
+    PYTHONDONTWRITEBYTECODE is set (then setuptools skips it, and every node the tests
+    start would compile every module again)."""
+    proc = subprocess.run([sys.executable, "-m", "compileall", "-q", str(ws / "install" / PACKAGE)],
+                          capture_output=True, text=True, timeout=BUILD_TIMEOUT)
+    assert proc.returncode == 0, f"compileall failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
 
 
 def warm_numba_cache(ws: Path, env: Mapping[str, str]) -> None:
