@@ -278,6 +278,26 @@ def test_modal_bridge():
     check(st)
 
 
+def test_modal_bridge_sines_evaluated_in_the_step():
+    """The undamaged modal bridge on the compiled path: the step evaluates sin(iπx/L) and
+    its derivatives at the contact point (no tables made), and integrates the crossing the
+    numpy path integrates from the tables, entering and leaving the bridge."""
+    from vbi_ros.physics.modal import ModalBridge
+
+    b = ModalBridge(30.0, 27.5e9, 0.175, 1000.0, 10, 0.02)
+    assert b.sine_modes
+    veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, 0.2, 0.3, 5.0, -2.0)
+    fast = VbiStepper(b, veh, SineProfile(0.001, 2.0), time_step=1e-3, duration=8.0, method="fast")
+    args = stepper_tables(fast)
+    assert fast._shapes_in_step and fast._shape_tables is None and args.sine_shapes
+    assert args.N.shape == (1, 1, 10) and args.contact_x.shape == args.lift.shape
+    st = make_stepper(bridge=b, vehicle_zeta=0.2, road=SineProfile(0.001, 2.0), start=-2.0, duration=8.0)
+    assert not st._shapes_in_step
+    st._shapes_in_step = True       # the compiled path's tables, the numpy path on the full ones
+    assert stepper_tables(st).sine_shapes and st._dofs.shape == (st.n_steps + 1, 1, 10)
+    check(st)
+
+
 def test_damaged_fe_bridge_wheel_model():
     """A mesh conforming to a damage zone (elements of unequal length) and the wheel model's
     contact moment (load vector {N} + Δx{N'} differs from {N})."""

@@ -14,6 +14,9 @@ from the shape: 3 for the finite element bridge, 0 for the diagonal modal one):
 * :func:`unit_factor`, :func:`unit_solve` / :func:`unit_solve2` — K̂⁻¹x from LAPACK's
   Cholesky factor used as VᵀD²V (no division on the solve's dependency chain: see the
   comment above them), equal to ``dpbtrs`` to round-off;
+* :func:`sine_multiples`, :func:`sine_contact_shapes` — sin(iθ), cos(iθ) by rotation and
+  the undamaged modal bridge's contact tables from them; the step itself evaluates the
+  same rows at the contact point instead of reading tables (``StepperTables.sine_shapes``);
 * :func:`sample_row` — the sensor quantities of the current state (every method uses it);
 * :func:`advance_steps` — ``count`` internal steps of ``VbiStepper._step``, and
   :func:`record_samples` — whole sensor periods of steps, recording a sample after each:
@@ -31,6 +34,7 @@ that callers can fall back to the numpy path.
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -45,7 +49,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
            "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
-           "unit_solve2"]
+           "unit_solve2", "sine_multiples", "sine_contact_shapes", "MODE_BLOCK"]
 
 
 class StepperTables(NamedTuple):
@@ -61,7 +65,13 @@ class StepperTables(NamedTuple):
     the bridge), ``N``, ``N1``, ``N2`` float64 (steps, r, width) {N}, {N'}, {N''} there,
     ``moment_offset`` Δx float64 (steps, r) of the load vector {p} = {N} + Δx{N'} (formed
     in the step; 0 without the contact moment); ``on_bridge`` bool (steps, r); ``lift``,
-    ``lift_slope``, ``lift_curvature`` r̄, r̄', r̄'' float64 (steps, r).
+    ``lift_slope``, ``lift_curvature`` r̄, r̄', r̄'' float64 (steps, r); ``contact_x``
+    float64 (steps, r) the contact points x̄_c + Δx on the deck (m).  With
+    ``sine_shapes`` (the undamaged modal bridge of span ``bridge_length``) the step
+    evaluates φ_i = sin(iπx̄/L) and its derivatives at ``contact_x`` itself
+    (:func:`_sine_step`, the arithmetic of :func:`sine_contact_shapes`) and ``dofs``,
+    ``N``, ``N1``, ``N2`` are (1, r, width) placeholders: a crossing's tables of every
+    mode would be tens of MB to write and read.
 
     Constants: Newmark ``a0``…``a5``.  Per contact: ``speed`` v_j, ``static_load`` W_j,
     ``direct`` (r, 3) the diagonals of Ψ_k, Ψ_c, Ψ_m.  Vehicles, with the effective
@@ -97,6 +107,9 @@ class StepperTables(NamedTuple):
     lift: np.ndarray
     lift_slope: np.ndarray
     lift_curvature: np.ndarray
+    contact_x: np.ndarray
+    sine_shapes: bool
+    bridge_length: float
     a0: float
     a1: float
     a2: float
@@ -168,6 +181,88 @@ def _inline(fn):
     if _HAVE_NUMBA:
         return numba.njit(inline="always")(fn)
     return fn  # pragma: no cover
+
+# ------------------------------------------------------------------ the sine modes
+# sin(iθ), cos(iθ) for i = 1 … count: the phasor e^{iθ} raised by rotation,
+# (c + js)·(cos θ + j sin θ), and computed directly (math.sin, math.cos) at every
+# MODE_BLOCK-th multiple: each rotation adds about 2 ulp of rounding, so the values stay
+# within ~2·MODE_BLOCK ulp (≤ 1e-14) of the directly evaluated functions, at a few
+# multiplications per value instead of two transcendental calls.  Here, with the step
+# that inlines them (a kernel's cache is invalidated by changes to its own file only).
+
+#: multiples between two direct evaluations of the phasor (rotations in between)
+MODE_BLOCK = 32
+
+
+@_inline
+def _multiples_row(th, k, j, sin_out, cos_out):
+    """Row [k, j] of 3-D outputs: sin((i + 1)·θ), cos((i + 1)·θ), i < sin_out.shape[2], by
+    rotation, the direct evaluation at every MODE_BLOCK-th multiple."""
+    c1 = math.cos(th)
+    s1 = math.sin(th)
+    c = 1.0
+    s = 0.0
+    for i in range(sin_out.shape[2]):
+        if i % MODE_BLOCK == MODE_BLOCK - 1:
+            c = math.cos((i + 1) * th)
+            s = math.sin((i + 1) * th)
+        else:
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+        sin_out[k, j, i] = s
+        cos_out[k, j, i] = c
+
+
+@_inline
+def _sine_row(x, length, k, j, dofs, shape, slope, curvature):
+    """Row [k, j] of 3-D outputs of :func:`sine_contact_shapes`, at position x (m)."""
+    count = shape.shape[2]
+    if x < 0.0 or x > length:
+        for i in range(count):
+            dofs[k, j, i] = count
+            shape[k, j, i] = 0.0
+            slope[k, j, i] = 0.0
+            curvature[k, j, i] = 0.0
+        return
+    step = math.pi / length
+    _multiples_row(x * step, k, j, shape, slope)          # sin, cos of k_i x
+    for i in range(count):
+        ki = (i + 1) * step
+        dofs[k, j, i] = i
+        curvature[k, j, i] = -(ki * ki) * shape[k, j, i]
+        slope[k, j, i] = ki * slope[k, j, i]
+
+
+@_njit
+def sine_multiples(theta, sin_out, cos_out):
+    """sin_out[j, i] = sin((i + 1)·theta[j]), cos_out[j, i] = cos((i + 1)·theta[j]) for
+    i < sin_out.shape[1] (by rotation: the comment above)."""
+    s3 = sin_out.reshape(1, sin_out.shape[0], sin_out.shape[1])
+    c3 = cos_out.reshape(1, cos_out.shape[0], cos_out.shape[1])
+    for j in range(theta.shape[0]):
+        _multiples_row(theta[j], 0, j, s3, c3)
+
+
+@_njit
+def sine_contact_shapes(x, length, dofs, shape, slope, curvature):
+    """The contact tables of the sine modes φ_i = sin(k_i x), k_i = iπ/L, at positions x (m):
+    ``shape`` φ_i, ``slope`` k_i cos(k_i x), ``curvature`` −k_i² sin(k_i x) and ``dofs`` i − 1,
+    each (len(x), modes); a position off the deck (x < 0 or x > ``length``) gets the ground
+    index ``modes`` and zero weight (:class:`~vbi_ros.physics.bridge.BridgeModel`).  The
+    sines and cosines as :func:`sine_multiples`."""
+    n, m = shape.shape[0], shape.shape[1]
+    d3, s3 = dofs.reshape(1, n, m), shape.reshape(1, n, m)
+    sl3, c3 = slope.reshape(1, n, m), curvature.reshape(1, n, m)
+    for j in range(x.shape[0]):
+        _sine_row(x[j], length, 0, j, d3, s3, sl3, c3)
+
+
+@_inline
+def _sine_step(k, contact_x, length, dofs, N, N1, N2):
+    """The sine modes' DOFs and {N}, {N'}, {N''} of every contact at internal step k
+    (positions ``contact_x[k]``, span ``length``) into row 0 of the (1, r, modes) arrays
+    ``dofs``, ``N``, ``N1``, ``N2``: what the tables' row k would hold."""
+    for j in range(dofs.shape[1]):
+        _sine_row(contact_x[k, j], length, 0, j, dofs, N, N1, N2)
 
 
 # ------------------------------------------------------------------ banded BLAS/LAPACK
@@ -354,6 +449,8 @@ def _check(count, k_start, state, u, vel, acc, t):
     n = t.mass.shape[1]
     r = t.dofs.shape[1]
     m = t.mass_response.shape[0]
+    if t.contact_x.shape != t.lift.shape or (not t.sine_shapes and t.dofs.shape[0] != t.lift.shape[0]):
+        raise ValueError("advance_steps: contact tables of different lengths")
     if t.damping.shape != t.mass.shape or t.keff_chol.shape != t.mass.shape or t.unit_factor.shape != t.mass.shape \
             or t.pivot_inverse.shape[0] != n:
         raise ValueError("advance_steps: banded matrices of different shapes")
@@ -407,31 +504,43 @@ def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out,
     """``n_samples`` × ``substeps`` steps from ``k_start`` in one compiled call (the work
     arrays made once), a :func:`sample_row` into ``out[i]`` after sample i if ``record``.
 
-    One compiled function per bandwidth class: 3 (finite elements) and 0 (modal) with
-    the bandwidth as a constant (the band loops unroll), any other as a run-time value;
-    chosen here, in Python, so that a run compiles only the class it uses."""
+    One compiled function per bandwidth class: 3 (finite elements) and 0 (modal, with
+    its contact shapes from tables or, ``t.sine_shapes``, evaluated in the step) with
+    the bandwidth and the shapes' source as constants (the band loops unroll, the other
+    source's code is not compiled in), any other bandwidth as a run-time value; chosen
+    here, in Python, so that a run compiles only the class it uses."""
     ku = t.mass.shape[0] - 1
-    run = _run_band3 if ku == 3 else _run_diagonal if ku == 0 else _run_band
+    if ku == 0:
+        run = _run_sine if t.sine_shapes else _run_diagonal
+    else:
+        run = _run_band3 if ku == 3 else _run_band
     run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt)
 
 
 @_njit_contract
 def _run_band3(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for half-bandwidth 3 (the finite element bridge)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3)
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3, False)
 
 
 @_njit_contract
 def _run_diagonal(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
-    """:func:`_run` for a diagonal bridge (the modal one)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0)
+    """:func:`_run` for a diagonal bridge with contact tables (the damaged modal one)."""
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0, False)
+
+
+@_njit_contract
+def _run_sine(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
+    """:func:`_run` for the bridge of sine modes (the undamaged modal one): diagonal, its
+    shapes evaluated in the step."""
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0, True)
 
 
 @_njit_contract
 def _run_band(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for any other half-bandwidth (a run-time value)."""
     _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt,
-             t.mass.shape[0] - 1)
+             t.mass.shape[0] - 1, False)
 
 
 @_inline
@@ -478,7 +587,8 @@ def _solve_small(a, b, x, size):
 
 @_inline
 def _woodbury1(l, k1, y, w, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed, coupling, a0, a1, width):
-    """:func:`_woodbury` for one active contact ``l`` (Sherman-Morrison; scalars only)."""
+    """:func:`_woodbury` for one active contact ``l`` (Sherman-Morrison; scalars only);
+    ``k1``: the row of ``dofs``, ``N``, ``N1``, ``N2`` that holds this step's shapes."""
     vl = speed[l]
     c0 = c[l]
     two_a1_v = 2.0 * a1 * vl
@@ -574,13 +684,22 @@ def _woodbury(na, active, k1, y, sol, vbar, velocity_shift, c, cw, nq, ky, kw, c
 
 
 @_inline
-def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, ku):
+def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, ku, sine):
     """The body of :func:`_run` for half-bandwidth ``ku``: the steps of
     :func:`advance_steps` (no array is made or sliced per step: in compiled code each
     new array view costs atomic reference counts, and a call that passes ``t`` one per
-    array in it)."""
+    array in it).  The contact shapes of step k1 are row ``ks`` of ``dofs``, ``N``,
+    ``N1``, ``N2``: row k1 of the tables, or (``sine``, a constant) row 0 of one-step
+    arrays that :func:`_sine_step` fills."""
     mass, damping, vf, pinv = t.mass, t.damping, t.unit_factor, t.pivot_inverse
-    dofs, N, N1, N2, moment_offset = t.dofs, t.N, t.N1, t.N2, t.moment_offset
+    moment_offset, contact_x, length = t.moment_offset, t.contact_x, t.bridge_length
+    r = t.dofs.shape[1]
+    width = t.dofs.shape[2]
+    if sine:
+        dofs, N, N1, N2 = (np.empty((1, r, width), np.int64), np.empty((1, r, width)), np.empty((1, r, width)),
+                           np.empty((1, r, width)))
+    else:
+        dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
     on_bridge, lift, lift_slope, lift_curvature = t.on_bridge, t.lift, t.lift_slope, t.lift_curvature
     a0, a1, a2, a3, a4, a5 = t.a0, t.a1, t.a2, t.a3, t.a4, t.a5
     speed, weight, direct, coupling, response = t.speed, t.static_load, t.direct, t.coupling, t.response
@@ -589,8 +708,6 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     has_damping, damping_scale = t.has_damping, t.damping_scale
     mass_shift, velocity_shift = t.mass_shift, t.velocity_shift
     n = mass.shape[1]
-    r = dofs.shape[1]
-    width = dofs.shape[2]
     m = mass_response.shape[0]
     # abar, vbar: bridge predictors (n + 1); xm = abar − mass_shift vbar; sol: row 0 the
     # right-hand side, then K̂_b⁻¹ of it, row 1 + a K̂_b⁻¹{p} of active contact a; az, vz,
@@ -618,6 +735,11 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
         row = out[sample] if record else out[0]
         for sub in range(substeps):
             k1 += 1
+            if sine:
+                _sine_step(k1, contact_x, length, dofs, N, N1, N2)
+                ks = 0
+            else:
+                ks = k1
             # rhs = [m_b](abar - mass_shift vbar) (+ damping_scale D vbar): the two dsbmv calls,
             # fused row by row (row j of the second only adds to row j of the first)
             if has_damping:
@@ -636,10 +758,10 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 n1_vb = 0.0
                 if on_bridge[k1, j]:
                     for i in range(width):
-                        d = dofs[k1, j, i]
-                        n_vb += N[k1, j, i] * vbar[d]
-                        n_ab += N[k1, j, i] * abar[d]
-                        n1_vb += N1[k1, j, i] * vbar[d]
+                        d = dofs[ks, j, i]
+                        n_vb += N[ks, j, i] * vbar[d]
+                        n_ab += N[ks, j, i] * abar[d]
+                        n1_vb += N1[ks, j, i] * vbar[d]
                     active[na] = j
                     na += 1
                 uh[j, 0] = lift[k1, j]
@@ -669,10 +791,10 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                     w1[i] = 0.0
                 off = moment_offset[k1, j]
                 for i in range(width):     # {p} = {N} + Δx{N'}
-                    w1[dofs[k1, j, i]] = N[k1, j, i] + off * N1[k1, j, i]
+                    w1[dofs[ks, j, i]] = N[ks, j, i] + off * N1[ks, j, i]
                 _unit_solve2(vf, pinv, y, w1, ku)
                 w1[n] = 0.0
-                _woodbury1(j, k1, y, w1, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed,
+                _woodbury1(j, ks, y, w1, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed,
                            coupling, a0, a1, width)
             else:
                 # right-hand sides {p_j} of the active contacts, scattered onto their DOFs
@@ -683,7 +805,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                         w[i] = 0.0
                     off = moment_offset[k1, j]
                     for i in range(width):
-                        w[dofs[k1, j, i]] = N[k1, j, i] + off * N1[k1, j, i]
+                        w[dofs[ks, j, i]] = N[ks, j, i] + off * N1[ks, j, i]
                 # na + 1 banded solves, two columns at a time
                 col = 0
                 while col + 1 <= na:
@@ -693,7 +815,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                     _unit_solve(vf, pinv, sol[col], ku)
                 for a in range(na):
                     sol[a + 1, n] = 0.0
-                _woodbury(na, active, k1, y, sol, vbar, velocity_shift, c, cw, nq, ky, kw, cap, rhs_cap, lam,
+                _woodbury(na, active, ks, y, sol, vbar, velocity_shift, c, cw, nq, ky, kw, cap, rhs_cap, lam,
                           dofs, N, N1, N2, speed, coupling, a0, a1, width)
             # vehicles: z = zh + response·(nq0, nq1), and their Newmark update
             for i in range(m):
@@ -733,11 +855,11 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # sensor columns go through the anti-alias filter at the integrator's rate
             # (the row of the last step is the one kept)
             if record and sub == substeps - 1:
-                _sample_row(k1, state, u, vel, acc, mid_dofs, mid_n, row, t)
+                _sample_row(k1, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
                 if filtering:
                     _sosfilt_row(fsos, fstate, fcolumns, row)
             elif filtering:     # between sensor instants only what the filter reads
-                _sensor_inputs(k1, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
+                _sensor_inputs(k1, ks, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
                                lift_curvature, speed, width)
                 _sosfilt_row(fsos, fstate, fcolumns, row)
 
@@ -807,12 +929,19 @@ def stepper_tables(stepper) -> StepperTables:
     c = np.ascontiguousarray
     f64 = np.float64
     vf, pinv = unit_factor(s._keff_chol)
+    sine = bool(s._shapes_in_step)
+    if sine:        # placeholders: the step evaluates the sines (StepperTables)
+        r, width = s._contact_x.shape[1], s.bridge.contact_width
+        dofs, N, N1, N2 = np.zeros((1, r, width), np.int64), *(np.zeros((1, r, width)) for _ in range(3))
+    else:
+        dofs, N, N1, N2 = s._dofs, s._N, s._N1, s._N2
     return StepperTables(
-        dofs=c(s._dofs, dtype=np.int64), N=c(s._N, dtype=f64), N1=c(s._N1, dtype=f64),
-        N2=c(s._N2, dtype=f64), moment_offset=c(s.moment_offset, dtype=f64),
+        dofs=c(dofs, dtype=np.int64), N=c(N, dtype=f64), N1=c(N1, dtype=f64),
+        N2=c(N2, dtype=f64), moment_offset=c(s.moment_offset, dtype=f64),
         on_bridge=c(s._on_bridge, dtype=np.bool_),
         lift=c(s.lift, dtype=f64), lift_slope=c(s.lift_slope, dtype=f64),
-        lift_curvature=c(s.lift_curvature, dtype=f64),
+        lift_curvature=c(s.lift_curvature, dtype=f64), contact_x=c(s._contact_x, dtype=f64),
+        sine_shapes=sine, bridge_length=float(s.bridge.length),
         a0=float(s.a0), a1=float(s.a1), a2=float(s.a2), a3=float(s.a3), a4=float(s.a4), a5=float(s.a5),
         speed=c(s._speed, dtype=f64), static_load=c(s._weight, dtype=f64), direct=c(s._direct, dtype=f64),
         mass_response=c(s._ainv @ s._mass_z, dtype=f64), damping_response=c(s._ainv @ s._damping_z, dtype=f64),
@@ -836,12 +965,20 @@ def sample_columns(scan_dofs: int, scan_contacts: int) -> int:
 def sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     """The scanning vehicle's sensor quantities at internal step k into ``row``: see
     :func:`_sample_row`."""
-    _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t)
+    if t.sine_shapes:
+        r, width = t.dofs.shape[1], t.dofs.shape[2]
+        dofs, N, N1, N2 = (np.empty((1, r, width), np.int64), np.empty((1, r, width)), np.empty((1, r, width)),
+                           np.empty((1, r, width)))
+        _sine_step(k, t.contact_x, t.bridge_length, dofs, N, N1, N2)
+        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
+    else:
+        _sample_row(k, k, state, u, vel, acc, mid_dofs, mid_n, row, t, t.dofs, t.N, t.N1, t.N2)
 
 
 @_inline
-def _sensor_inputs(k, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_curvature, speed, width):
-    """The entries of :func:`_sample_row` the sensor filter reads, at internal step k:
+def _sensor_inputs(k, ks, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_curvature, speed, width):
+    """The entries of :func:`_sample_row` the sensor filter reads, at internal step k (its
+    contact shapes in row ``ks`` of ``dofs``, ``N``, ``N1``, ``N2``):
     ż and z̈ of the scanning vehicle's DOFs and each of its contacts' ü (the arrays passed
     in, not taken from the tables: no reference counting per step)."""
     for i in range(ms):
@@ -852,15 +989,16 @@ def _sensor_inputs(k, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_cur
         v = speed[j]
         acc_u = 0.0
         for i in range(width):
-            d = dofs[k, j, i]
-            acc_u += N[k, j, i] * acc[d] + 2 * v * N1[k, j, i] * vel[d] + v * v * N2[k, j, i] * u[d]
+            d = dofs[ks, j, i]
+            acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
         acc_u += v * v * lift_curvature[k, j]
         row[base + 4 * j + 2] = acc_u
 
 
 @_inline
-def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
-    """The scanning vehicle's sensor quantities at internal step k into ``row``
+def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2):
+    """The scanning vehicle's sensor quantities at internal step k (its contact shapes
+    in row ``ks`` of ``dofs``, ``N``, ``N1``, ``N2``) into ``row``
     (:func:`sample_columns` entries): its DOFs' z, then ż, then z̈; per contact j the
     wheel-path displacement u_j = N·q + r̄, its velocity u̇_j = N·q̇ + v N'·q + v r̄' and
     acceleration ü_j = N·q̈ + 2v N'·q̇ + v² N''·q + v² r̄'' (the time derivatives of the
@@ -869,7 +1007,6 @@ def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
     Instantaneous values (the caller forms period means from velocities)."""
     ms = t.scan_dofs
     rs = t.scan_contacts
-    dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
     width = dofs.shape[2]
     for i in range(ms):
         row[i] = state[0, i]
@@ -882,10 +1019,10 @@ def _sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
         vel_u = 0.0
         acc_u = 0.0
         for i in range(width):
-            d = dofs[k, j, i]
-            disp += N[k, j, i] * u[d]
-            vel_u += N[k, j, i] * vel[d] + v * N1[k, j, i] * u[d]
-            acc_u += N[k, j, i] * acc[d] + 2 * v * N1[k, j, i] * vel[d] + v * v * N2[k, j, i] * u[d]
+            d = dofs[ks, j, i]
+            disp += N[ks, j, i] * u[d]
+            vel_u += N[ks, j, i] * vel[d] + v * N1[ks, j, i] * u[d]
+            acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
         disp += t.lift[k, j]
         vel_u += v * t.lift_slope[k, j]
         acc_u += v * v * t.lift_curvature[k, j]

@@ -104,6 +104,9 @@ class BridgeModel(Protocol):
     that w(x) = Σ N[k, i] q_b[dofs[k, i]].  Positions off the deck (x < 0 or x > L) and
     constrained DOFs point at the "ground" index ``n_dof`` with zero weight.
     ``interpolation(x)`` is the same for one position, restricted to the DOFs that act there.
+    Optional ``sine_modes``: True when the DOFs are amplitudes of sin(iπx/L), i = 1 …
+    ``n_dof`` (then ``contact_width`` = ``n_dof``, and the compiled step evaluates them at
+    the contact point instead of reading tables); absent means False.
     """
 
     model: str

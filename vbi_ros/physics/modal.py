@@ -80,7 +80,9 @@ class ModalBridge:
         ei = self.elastic_modulus * self.second_moment_of_area
         self.modal_mass = self.mass_per_length * L / 2.0
         self._segments = rigidity_segments(L, self.damage)
-        if len(self._segments) == 1:          # undamaged: the sine modes, exactly
+        #: the modes are sin(iπx/L) (undamaged): the compiled step evaluates them itself
+        self.sine_modes = len(self._segments) == 1
+        if self.sine_modes:                   # undamaged: the sine modes, exactly
             self.basis = n
             self._k = np.arange(1, n + 1) * np.pi / L
             self.omega = self._k**2 * math.sqrt(ei / self.mass_per_length)
@@ -118,7 +120,7 @@ class ModalBridge:
 
     def _basis(self, x: np.ndarray):
         """ψ_i, ψ_i', ψ_i'' at positions x (m): arrays (len(x), basis)."""
-        from ._shapes_fast import sine_multiples
+        from ._fast import sine_multiples
 
         k = self._k
         sin = np.empty((x.size, k.size))
@@ -195,7 +197,7 @@ class ModalBridge:
         (:class:`~vbi_ros.physics.bridge.BridgeModel`)."""
         x = np.ascontiguousarray(x, dtype=float)
         if self._coefficients is None:       # undamaged: the sines, in one compiled pass
-            from ._shapes_fast import sine_contact_shapes
+            from ._fast import sine_contact_shapes
 
             shape = (x.size, self.n_dof)
             dofs = np.empty(shape, dtype=np.int64)

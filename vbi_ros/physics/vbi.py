@@ -390,22 +390,52 @@ class VbiStepper:
         return xc, lift, d1, d2, np.zeros_like(xc)
 
     def _contact_tables(self) -> None:
-        """{N}, {N'}, {N''} at every contact point of every internal step ({p}: :attr:`_p`).
+        """The contact points x̄_c + Δx of every internal step (``_contact_x``, (steps,
+        contacts)) and {N}, {N'}, {N''} there ({p}: :attr:`_p`).
 
         Stored as (steps, contacts, width) arrays over the contact DOFs
         (``bridge.contact_shapes``: width 4 for finite elements, all modes for the modal
         bridge).  Constrained DOFs and contacts off the bridge point at the "ground"
         index n (state vectors carry one extra, always-zero entry) with zero weight, so
-        no step needs a special case.
+        no step needs a special case.  For a bridge of sine modes (``sine_modes``: the
+        undamaged modal bridge) the compiled step evaluates them at the contact point
+        itself (``_shapes_in_step``), and the tables are made only if something else
+        asks for them (the numpy paths).
         """
         b = self.bridge
         xbar = self.contact_center + self.contact_offset
-        steps, r = xbar.shape
-        dofs, N, N1, N2 = b.contact_shapes(xbar.ravel())
-        shape = (steps, r, dofs.shape[1])
-        self._dofs, self._N, self._N1, self._N2 = (a.reshape(shape) for a in (dofs, N, N1, N2))
+        self._contact_x = np.ascontiguousarray(xbar)
+        self._shape_tables = None
         self._load_vectors = None
         self._on_bridge = (xbar >= 0.0) & (xbar <= b.length)
+        self._shapes_in_step = self.method == "fast" and bool(getattr(b, "sine_modes", False))
+        if not self._shapes_in_step:
+            self._contact_shape_tables()
+
+    def _contact_shape_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(dofs, N, N1, N2), each (steps, contacts, width): :meth:`_contact_tables`."""
+        if self._shape_tables is None:
+            steps, r = self._contact_x.shape
+            dofs, N, N1, N2 = self.bridge.contact_shapes(self._contact_x.ravel())
+            shape = (steps, r, dofs.shape[1])
+            self._shape_tables = tuple(a.reshape(shape) for a in (dofs, N, N1, N2))
+        return self._shape_tables
+
+    @property
+    def _dofs(self) -> np.ndarray:
+        return self._contact_shape_tables()[0]
+
+    @property
+    def _N(self) -> np.ndarray:
+        return self._contact_shape_tables()[1]
+
+    @property
+    def _N1(self) -> np.ndarray:
+        return self._contact_shape_tables()[2]
+
+    @property
+    def _N2(self) -> np.ndarray:
+        return self._contact_shape_tables()[3]
 
     @property
     def _p(self) -> np.ndarray:
@@ -454,8 +484,8 @@ class VbiStepper:
             psi_k, psi_c, psi_m = self._direct.T
             f0 = (self._weight + self._force_stiffness @ zs[0] + psi_k * u0 + psi_c * ud0
                   + psi_m * self._speed**2 * self.lift_curvature[0])[act]
-            dofs, N = self._dofs[0, act], self._N[0, act]
-            p = N + self.moment_offset[0, act, None] * self._N1[0, act]
+            dofs, N, N1, _ = self.bridge.contact_shapes(self._contact_x[0, act])   # the tables' first row
+            p = N + self.moment_offset[0, act, None] * N1
             rhs = np.zeros((n + 1, act.size))
             for col in range(act.size):
                 np.add.at(rhs[:, col], dofs[col], p[col])
