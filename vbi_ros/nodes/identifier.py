@@ -36,7 +36,9 @@ Publishes
     ``identification/crossing_frequencies`` (std_msgs/Float64MultiArray, reliable,
         transient local, depth 1) at the end of each crossing: the crossing's final
         estimate, the modes with confidence >= ``min_confidence``, same layout as
-        ``identification/frequencies``; late subscribers get the last one.
+        ``identification/frequencies``; late subscribers get the last one.  Before it
+        replaces the previous estimate, the readers have acknowledged that one (at most
+        :data:`CROSSING_ACK_WAIT` s of waiting), so none misses a crossing.
     ``identification/peaks`` (std_msgs/Float64MultiArray) at every hop and
     ``identification/crossing_peaks`` (reliable, transient local, depth 1) at the end of
         each crossing: *every* mode found so far / in the crossing, confident or not, a
@@ -74,6 +76,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray
@@ -96,6 +99,11 @@ from vbi_ros.ros_glue import float_array, latched_qos, stream_qos
 DRAIN_MAX = 2000
 #: keep-last depth of the odometry subscription (10 s at bridge_sim's 100 Hz)
 ODOM_DEPTH = 1000
+#: longest wait (s) for the reliable readers to acknowledge the last crossing estimate
+#: before the next one goes out: the latched topics keep one message, so a loaded
+#: identifier that ends two crossings back to back would otherwise replace an estimate
+#: no reader has received yet (a monitor would lose that crossing)
+CROSSING_ACK_WAIT = 0.5
 #: the rows of identification/peaks and identification/crossing_peaks
 PEAK_FIELDS = ("frequency_hz", "confidence", "height_db", "pair_mode", "stability")
 
@@ -334,6 +342,8 @@ class Identifier(Node):
             f"crossing {self._ident.stats.crossings} ended ({why}): {est.duration:.2f} s, "
             f"{est.n_samples} samples{' (truncated)' if est.truncated else ''}; "
             f"frequencies [Hz]: {', '.join(f'{f:.3f}' for f in freqs) or 'none'}")
+        for pub in (self._pub_crossing, self._pub_crossing_peaks):
+            pub.wait_for_all_acked(Duration(seconds=CROSSING_ACK_WAIT))
         self._pub_crossing.publish(float_array(freqs, "frequency_hz"))
         self._pub_crossing_peaks.publish(peaks_array(est.peaks))
         self._publish_diagnostics()

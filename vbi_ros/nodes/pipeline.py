@@ -92,8 +92,9 @@ class PipelineListener:
         self.crossings: list[list[float]] = []
         self.truth_history: list[list[float]] = []
         self.node.create_subscription(Float64MultiArray, "bridge/modal_frequencies", self._on_truth, latched)
+        # depth 10: two estimates the identifier ends back to back are both kept
         self.node.create_subscription(Float64MultiArray, "identification/crossing_frequencies",
-                                      lambda m: self.crossings.append(list(m.data)), latched)
+                                      lambda m: self.crossings.append(list(m.data)), latched_qos(10))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.diagnostics: dict[str, str] = {}
