@@ -82,10 +82,12 @@ def test_pip_install_gives_every_executable(fresh_venv, tmp_path):
         assert "Traceback" not in err, err
     assert not list(tmp_path.iterdir()), "a --help left files behind"      # e.g. a recorder's bag
 
+    # the numpy/LAPACK path: the compiled one's cold compile (~30 s) is the colcon install's
+    # test (test/colcon_ws.py warms its cache, the node tests run it)
     out = tmp_path / "run.npz"
     sim = subprocess.run([str(bin_dir / "vbi-simulate"), str(src / "config/paper_verification.yaml"), "--out",
-                          str(out), "--set", "simulation.duration=0.05"], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=300)
+                          str(out), "--set", "simulation.duration=0.05", "--set", "solver.method=banded"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert sim.returncode == 0 and out.is_file(), sim.stderr[-2000:]
     kept = subprocess.run([str(bin_dir / "python"), "-c", "from vbi_ros.physics.sensor import _table; "
                            "print(len(_table()))"], cwd=tmp_path, env=env, capture_output=True, text=True,
