@@ -86,14 +86,13 @@ import time
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, String
 
 from vbi_ros import frames
-from vbi_ros.nodes.launcher import run_node, running, spin_until_stopped, wait_for_readers
+from vbi_ros.nodes.launcher import run_node, running, spin_until_stopped, wait_acked, wait_for_readers
 from vbi_ros.nodes.ros_parameters import declare_schema
 from vbi_ros.nodes.wire import CdrTemplate
 from vbi_ros.physics.vehicle import TWO_AXLE_MODELS
@@ -344,8 +343,7 @@ class BridgeSim(Node):
             for pub in self.stream_pubs:
                 held.enter_context(pub.handle)
             self._passes(executor)
-        if running():
-            self._wait_acked(ACK_TIMEOUT)
+        wait_acked((self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub), ACK_TIMEOUT)
 
     def _passes(self, executor) -> None:
         sim_offset = 0.0
@@ -392,15 +390,6 @@ class BridgeSim(Node):
             self.pass_index += 1
             in_group = 0                        # a pass starts a group
             self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published")
-
-    def _wait_acked(self, timeout: float) -> None:
-        """Wait until every reliable reader has acknowledged what was published, at most
-        ``timeout`` s in all (a reader that died is dropped only when its lease ends)."""
-        deadline = time.monotonic() + timeout
-        for pub in (self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub):
-            left = deadline - time.monotonic()
-            if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                return
 
 
 def wait_for_release(executor, target: float, last_spin: float) -> float:

@@ -92,7 +92,7 @@ HELP = {
 }
 
 __all__ = ["NODES", "SETTLE", "STOP", "NodeFailure", "install", "run_node", "running", "spin_until_stopped",
-           "wait_for_readers"]
+           "wait_acked", "wait_for_readers"]
 
 
 class NodeFailure(Exception):
@@ -145,6 +145,21 @@ def wait_for_readers(ready, publishers, timeout: float, pause) -> bool:
         elif time.monotonic() - changed >= SETTLE:
             break
         pause()
+    return True
+
+
+def wait_acked(publishers, timeout: float) -> bool:
+    """At a node's normal end: wait until every reliable reader of ``publishers`` has
+    acknowledged what was published, at most ``timeout`` s in all (not per publisher: a
+    reader that died stays matched until its lease ends, and never acknowledges), and not
+    at all once a stop is requested.  True if everything was acknowledged."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout
+    for pub in publishers:
+        left = deadline - time.monotonic()
+        if not running() or left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            return False
     return True
 
 

@@ -47,13 +47,12 @@ import sys
 import threading
 import time
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from vbi_ros import bag as bagmod
-from vbi_ros.nodes.launcher import NodeFailure, run_node, running, wait_for_readers
+from vbi_ros.nodes.launcher import NodeFailure, run_node, running, wait_acked, wait_for_readers
 from vbi_ros.nodes.ros_parameters import declare_schema
 from vbi_ros.nodes.time_bases import cdr_stamp_ns, same_time_base, stamp_first
 from vbi_ros.params import Parameter, ParameterError, ParameterSchema, StringArrayParameter
@@ -77,6 +76,9 @@ PLAYER_SCHEMA = ParameterSchema("player", [
 ])
 
 
+#: at the end of the bag, the longest wait (s) in all for the reliable readers to
+#: acknowledge what was played (none after a stop)
+ACK_TIMEOUT = 5.0
 #: messages read ahead of playback by the reader thread
 PREFETCH_DEPTH = 200_000
 #: reference messages compared (log time vs stamp) to tell a bag's time bases apart
@@ -171,8 +173,7 @@ class Player(Node):
                     break
         except bagmod.BagError as exc:
             raise NodeFailure(str(exc)) from None
-        for p in self.pubs.values():
-            p.wait_for_all_acked(Duration(seconds=5.0))
+        wait_acked(self.pubs.values(), ACK_TIMEOUT)
         log.info("played " + ", ".join(f"{n} {c}" for n, c in self.published.items()))
 
     def _wait_for_subscribers(self) -> None:
