@@ -24,9 +24,9 @@ from vbi_ros.params import ParameterError, load_parameter_file
 from vbi_ros.scenario import (
     BRIDGE_SIM_SCHEMA,
     MEMORY_FIXED,
-    MEMORY_PER_SAMPLE,
     check_memory,
     memory_estimate,
+    memory_per_sample,
     memory_per_step,
 )
 
@@ -78,6 +78,7 @@ def test_the_advice_is_right():
     ("vehicle.model=two_mass", "road.profile=smooth", "solver.substeps=4"),
     ("vehicle.model=wheel_two_mass", "road.profile=iso8608", "solver.substeps=1"),
     ("bridge.model=modal", "road.profile=smooth", "solver.substeps=2"),
+    ("bridge.model=modal", "road.profile=iso8608", "solver.substeps=4"),
 ])
 def test_estimate_bounds_what_a_pass_allocates(overrides):
     """tracemalloc peak of whole passes (numpy allocations are traced) below the estimate,
@@ -98,7 +99,7 @@ def test_estimate_bounds_what_a_pass_allocates(overrides):
     measured = (peaks[1] - peaks[0]) / samples
     estimated = (estimates[1] - estimates[0]) / samples
     sub = p["solver.substeps"]
-    assert estimated == pytest.approx(sub * memory_per_step(p) + MEMORY_PER_SAMPLE)
+    assert estimated == pytest.approx(sub * memory_per_step(p) + memory_per_sample(p))
     assert measured == pytest.approx(estimated, rel=0.35), (measured, estimated)
     assert estimates[0] - MEMORY_FIXED < 3 * peaks[0]
 

@@ -33,10 +33,10 @@ from .physics.vbi import SENSOR_SAMPLING
 from .physics.vehicle import TWO_AXLE_MODELS, TYRE_MODELS, VEHICLE_MODELS, Axle, Vehicle
 
 __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODES", "TRAFFIC_MODELS",
-           "damage_description", "bridge_from_params", "check_damage_request", "check_memory",
-           "memory_estimate", "memory_per_step", "vehicle_from_params", "traffic_from_params", "road_from_params",
-           "stepper_from_params", "bridge_warnings", "bridge_summary", "band_of_interest", "resolved_elements",
-           "resolved_modes", "contact_count"]
+           "damage_description", "bridge_from_params", "check_damage_request", "check_memory", "memory_estimate",
+           "memory_per_step", "memory_per_sample", "contact_tables_made", "vehicle_from_params",
+           "traffic_from_params", "road_from_params", "stepper_from_params", "bridge_warnings", "bridge_summary",
+           "band_of_interest", "resolved_elements", "resolved_modes", "contact_count"]
 
 #: implementations of the integration step (``solver.method``; VbiStepper's ``method``)
 SOLVER_METHODS = ("auto", "fast", "banded", "dense")
@@ -701,7 +701,8 @@ def road_from_params(p: Mapping[str, Any]) -> RoadProfile:
 #: memory of a pass (bytes), measured with tracemalloc on the paper's bridge
 #: (test_long_runs' probe: 20 s and 40 s passes; growth per internal step 238 B with the
 #: FE bridge and a point contact on a smooth road, 398 B with the wheel on an ISO 8608
-#: road, 675 B with the modal bridge's 16 modes; about 100 B per sensor sample):
+#: road, 675 B with the modal bridge's 16 modes and its tables, 222 B with its sines
+#: evaluated in the step; about 100 B per sensor sample):
 #: per internal step and contact the road input (x_c, r̄, r̄', r̄'', Δx) ...
 MEMORY_PER_STEP_ROAD = 96
 #: ... the wheel envelope's per-position arrays when the wheel has a radius ...
@@ -711,6 +712,14 @@ MEMORY_PER_STEP_ENVELOPE = 160
 MEMORY_PER_CONTACT_DOF = 40
 #: ... the per-sample output arrays of a whole pass (vbi-simulate) ...
 MEMORY_PER_SAMPLE = 100
+#: ... but without contact tables (the undamaged modal bridge on the compiled path, its
+#: sines evaluated in the step) the pass's peak is the run's, not the set-up's: the kept
+#: road input per step and contact (x_c, r̄, r̄', r̄'', Δx, the contact points, ...) and
+#: per sample the run's rows and output arrays (measured on the modal bridge: growth
+#: 378, 443 and 573 B per sample at 1, 2 and 4 sub-steps, smooth and ISO 8608 roads,
+#: point contact and wheel: 65 B per step + 313 B per sample) ...
+MEMORY_PER_STEP_NO_TABLES = 72
+MEMORY_PER_SAMPLE_NO_TABLES = 340
 #: ... and what does not grow with the pass: road and wheel-envelope work blocks (up to
 #: ~80 MiB measured for the wheel model on an ISO 8608 road), the bridge matrices
 MEMORY_FIXED = 128 * 2**20
@@ -730,19 +739,44 @@ def memory_per_step(p: Mapping[str, Any]) -> int:
     """Bytes per internal step: per wheel on the road (:func:`contact_count`: the scanning
     vehicle's and the traffic's), :data:`MEMORY_PER_STEP_ROAD` (+ :data:`MEMORY_PER_STEP_ENVELOPE`
     when the scanning vehicle's wheels have a radius) + :data:`MEMORY_PER_CONTACT_DOF` × the
-    contact's DOFs (4 for ``fe``, every mode for ``modal``)."""
-    width = resolved_modes(p) if p["bridge.model"] == "modal" else 4
+    contact's DOFs (4 for ``fe``, every mode for ``modal``); where the pass makes no
+    contact tables (:func:`contact_tables_made`), :data:`MEMORY_PER_STEP_NO_TABLES` per
+    wheel."""
+    if not contact_tables_made(p):
+        return contact_count(p) * MEMORY_PER_STEP_NO_TABLES
     road = MEMORY_PER_STEP_ROAD + (MEMORY_PER_STEP_ENVELOPE if any(r > 0 for r in _wheel_radii(p)) else 0)
+    width = resolved_modes(p) if p["bridge.model"] == "modal" else 4
     return contact_count(p) * (road + MEMORY_PER_CONTACT_DOF * width)
+
+
+def contact_tables_made(p: Mapping[str, Any]) -> bool:
+    """Whether a pass stores its contact shape tables (steps × contacts × contact DOFs):
+    always, except on the compiled path (``solver.method`` fast, or auto with numba) for
+    the undamaged modal bridge, whose sines the step evaluates itself
+    (:meth:`vbi_ros.physics.vbi.VbiStepper._contact_tables`)."""
+    if p["bridge.model"] != "modal" or len(p["bridge.damage.start"]) > 0:
+        return True
+    method = p["solver.method"]
+    if method == "auto":
+        from .physics._fast import fast_available
+
+        method = "fast" if fast_available() else "banded"
+    return method != "fast"
+
+
+def memory_per_sample(p: Mapping[str, Any]) -> int:
+    """Bytes per sensor sample: :data:`MEMORY_PER_SAMPLE`, or :data:`MEMORY_PER_SAMPLE_NO_TABLES`
+    where the pass makes no contact tables (:func:`contact_tables_made`)."""
+    return MEMORY_PER_SAMPLE if contact_tables_made(p) else MEMORY_PER_SAMPLE_NO_TABLES
 
 
 def memory_estimate(p: Mapping[str, Any]) -> int:
     """Bytes a pass described by ``p`` needs: n_steps × :func:`memory_per_step` + n_samples
-    × :data:`MEMORY_PER_SAMPLE` + :data:`MEMORY_FIXED`, n_steps = (n_samples - 1) ×
+    × :func:`memory_per_sample` + :data:`MEMORY_FIXED`, n_steps = (n_samples - 1) ×
     ``solver.substeps``.  An upper estimate of the whole pass kept as arrays
     (``vbi-simulate``); the ``bridge_sim`` node streams the samples and needs a little less."""
     n = _pass_samples(p)
-    return (n - 1) * p["solver.substeps"] * memory_per_step(p) + n * MEMORY_PER_SAMPLE + MEMORY_FIXED
+    return (n - 1) * p["solver.substeps"] * memory_per_step(p) + n * memory_per_sample(p) + MEMORY_FIXED
 
 
 def available_memory() -> int | None:
@@ -794,17 +828,17 @@ def check_memory(p: Mapping[str, Any], available: int | None = None) -> None:
         return
     n = _pass_samples(p)
     sub = p["solver.substeps"]
-    per_step = memory_per_step(p)
-    room = available - MEMORY_FIXED - n * MEMORY_PER_SAMPLE
+    per_step, per_sample = memory_per_step(p), memory_per_sample(p)
+    room = available - MEMORY_FIXED - n * per_sample
     why = (f"the pass needs about {_size(need)} of memory ({n:.3g} samples × {sub} sub-steps, "
-           f"{per_step} B per sub-step + {MEMORY_PER_SAMPLE} B per sample), more than the "
+           f"{per_step} B per sub-step + {per_sample} B per sample), more than the "
            f"{_size(max(available, 0))} available")
     max_sub = int(room // (per_step * max(n - 1, 1))) if room > 0 else 0
     if sub > 1 and max_sub >= 1:
         raise ParameterError("solver.substeps", sub, f"integer in [1, {max_sub}] with solver.time_step = "
                              f"{p['solver.time_step']:g} s", why)
     seconds = (n - 1) * p["solver.time_step"]
-    per_second = (sub * per_step + MEMORY_PER_SAMPLE)
+    per_second = (sub * per_step + per_sample)
     dt_min = seconds * per_second / max(available - MEMORY_FIXED, 1)
     raise ParameterError("solver.time_step", p["solver.time_step"],
                          f"double >= {dt_min:.3g} s with solver.substeps = {sub} (or a shorter pass)", why)
