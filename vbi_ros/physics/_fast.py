@@ -443,9 +443,9 @@ def unit_solve2(vf, pinv, x, z):
 
 
 # ------------------------------------------------------------------ the step
-@_njit
 def _check(count, k_start, state, u, vel, acc, t):
-    """Raise unless the tables, state vectors and step range fit together."""
+    """Raise unless the tables, state vectors and step range fit together (plain Python:
+    a few µs per call, and one cached kernel less for a fresh process to load)."""
     n = t.mass.shape[1]
     r = t.dofs.shape[1]
     m = t.mass_response.shape[0]

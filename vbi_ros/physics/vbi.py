@@ -484,7 +484,10 @@ class VbiStepper:
             psi_k, psi_c, psi_m = self._direct.T
             f0 = (self._weight + self._force_stiffness @ zs[0] + psi_k * u0 + psi_c * ud0
                   + psi_m * self._speed**2 * self.lift_curvature[0])[act]
-            dofs, N, N1, _ = self.bridge.contact_shapes(self._contact_x[0, act])   # the tables' first row
+            if self._shape_tables is not None:
+                dofs, N, N1 = self._dofs[0, act], self._N[0, act], self._N1[0, act]
+            else:       # the sine modes without tables: the values their first row would hold
+                dofs, N, N1, _ = self.bridge.contact_shapes(self._contact_x[0, act])
             p = N + self.moment_offset[0, act, None] * N1
             rhs = np.zeros((n + 1, act.size))
             for col in range(act.size):
