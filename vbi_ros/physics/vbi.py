@@ -421,21 +421,11 @@ class VbiStepper:
             self._shape_tables = tuple(a.reshape(shape) for a in (dofs, N, N1, N2))
         return self._shape_tables
 
-    @property
-    def _dofs(self) -> np.ndarray:
-        return self._contact_shape_tables()[0]
-
-    @property
-    def _N(self) -> np.ndarray:
-        return self._contact_shape_tables()[1]
-
-    @property
-    def _N1(self) -> np.ndarray:
-        return self._contact_shape_tables()[2]
-
-    @property
-    def _N2(self) -> np.ndarray:
-        return self._contact_shape_tables()[3]
+    #: the tables one by one: DOF index, {N}, {N'}, {N''} (steps, contacts, width)
+    _dofs = property(lambda self: self._contact_shape_tables()[0])
+    _N = property(lambda self: self._contact_shape_tables()[1])
+    _N1 = property(lambda self: self._contact_shape_tables()[2])
+    _N2 = property(lambda self: self._contact_shape_tables()[3])
 
     @property
     def _p(self) -> np.ndarray:
