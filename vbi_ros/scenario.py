@@ -26,10 +26,10 @@ from .physics.beam import (
     automatic_elements,
     passing_frequency,
 )
-from .physics.bridge import BRIDGE_MODELS, MAX_STIFFNESS_LOSS, damage_zones
+from .physics.bridge import BRIDGE_MODELS, MAX_STIFFNESS_LOSS, damage_zones, rigidity_segments
 from .physics.modal import MAX_MODES, ModalBridge
 from .physics.road import FileRoad, Iso8608Road, RoadProfile, SineRoad, SmoothRoad
-from .physics.vbi import SENSOR_SAMPLING
+from .physics.vbi import SENSOR_SAMPLING, resolved_method
 from .physics.vehicle import TWO_AXLE_MODELS, TYRE_MODELS, VEHICLE_MODELS, Axle, Vehicle
 
 __all__ = ["BRIDGE_SIM_SCHEMA", "DAMAGE_PARAMETERS", "NODE_ONLY", "REPORTED_MODES", "TRAFFIC_MODELS",
@@ -752,16 +752,12 @@ def memory_per_step(p: Mapping[str, Any]) -> int:
 def contact_tables_made(p: Mapping[str, Any]) -> bool:
     """Whether a pass stores its contact shape tables (steps × contacts × contact DOFs):
     always, except on the compiled path (``solver.method`` fast, or auto with numba) for
-    the undamaged modal bridge, whose sines the step evaluates itself
-    (:meth:`vbi_ros.physics.vbi.VbiStepper._contact_tables`)."""
-    if p["bridge.model"] != "modal" or len(p["bridge.damage.start"]) > 0:
+    the undamaged modal bridge (one stretch of constant EI, ``ModalBridge.sine_modes``),
+    whose sines the step evaluates itself (:meth:`vbi_ros.physics.vbi.VbiStepper._contact_tables`)."""
+    if p["bridge.model"] != "modal" or resolved_method(p["solver.method"]) != "fast":
         return True
-    method = p["solver.method"]
-    if method == "auto":
-        from .physics._fast import fast_available
-
-        method = "fast" if fast_available() else "banded"
-    return method != "fast"
+    zones = damage_zones(*(p[name] for name in DAMAGE_PARAMETERS))
+    return len(rigidity_segments(p["bridge.length"], zones)) > 1
 
 
 def memory_per_sample(p: Mapping[str, Any]) -> int:

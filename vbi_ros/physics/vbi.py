@@ -76,7 +76,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from .vehicle import Vehicle
 
 __all__ = ["AxleSample", "SensorSample", "VbiStepper", "SAMPLE_FIELDS", "AXLE_FIELDS", "SENSOR_SAMPLING",
-           "samples_from_columns"]
+           "resolved_method", "samples_from_columns"]
 
 # Newmark average acceleration
 BETA = 0.25
@@ -182,6 +182,16 @@ def samples_from_columns(columns, axle_names: Sequence[str]) -> list[SensorSampl
     return list(map(SensorSample, *scalars, axles))
 
 
+def resolved_method(method: str) -> str:
+    """``method`` with ``"auto"`` resolved: ``"fast"`` (the compiled kernel) if numba can be
+    imported, else ``"banded"``; any other value as given."""
+    if method == "auto":
+        from ._fast import fast_available
+
+        return "fast" if fast_available() else "banded"
+    return method
+
+
 def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
     """The block-diagonal matrix of 2-D ``blocks`` (float64; the block itself when one)."""
     if len(blocks) == 1:
@@ -224,10 +234,7 @@ class VbiStepper:
         if sensor_sampling not in SENSOR_SAMPLING:
             raise ValueError(f"sensor_sampling must be one of {SENSOR_SAMPLING}, got {sensor_sampling!r}")
         self.sensor_sampling = sensor_sampling
-        if method == "auto":
-            from ._fast import fast_available
-
-            method = "fast" if fast_available() else "banded"
+        method = resolved_method(method)
         if method not in ("fast", "banded", "dense"):
             raise ValueError("method must be 'auto', 'fast', 'banded' or 'dense'")
         self.bridge = bridge
