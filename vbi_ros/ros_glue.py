@@ -45,7 +45,7 @@ _NS_PER_S = 1_000_000_000
 _INFINITE_NS = 9_223_372_036_854_775_807
 
 __all__ = [
-    "ament_prefixes", "clock_qos", "float_array", "has_message_type", "latched_qos", "matched_qos",
+    "CROSSING_DEPTH", "ament_prefixes", "clock_qos", "float_array", "has_message_type", "latched_qos", "matched_qos",
     "message_class", "package_executable", "package_file", "qos_to_dict", "share_dirs", "stamp_parts",
     "stream_qos", "tf_message", "time_msg", "time_msg_from_ns", "to_seconds", "transform_stamped",
 ]
@@ -148,6 +148,11 @@ def tf_message(transforms, stamp_ns: int):
 
 
 # -------------------------------------------------------------------------------- QoS
+#: keep-last depth of the readers of ``identification/crossing_frequencies`` (the monitor,
+#: vbi-scan's listener): two estimates the identifier ends back to back are both kept
+CROSSING_DEPTH = 10
+
+
 def latched_qos(depth: int = 1):
     """Reliable, transient local, keep last ``depth``: a late subscriber gets the last
     ``depth`` messages (``bridge/modal_frequencies``, ``identification/crossing_frequencies``)."""

@@ -62,11 +62,8 @@ from vbi_ros.nodes.launcher import run_node, spin_until_stopped
 from vbi_ros.nodes.ros_parameters import declare_schema
 from vbi_ros.nodes.wire import RawReader
 from vbi_ros.params import ParameterError
-from vbi_ros.ros_glue import float_array, latched_qos
+from vbi_ros.ros_glue import CROSSING_DEPTH, float_array, latched_qos
 
-#: depth of the crossing subscriptions (transient local, as the identifier publishes):
-#: two crossings in quick succession are both kept
-CROSSING_DEPTH = 10
 ESTIMATE_FIELDS = "mode_id,estimate_hz,estimate_sigma_hz,baseline_hz,shift,shift_sigma,level"
 
 

@@ -37,7 +37,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..ros_glue import latched_qos, package_executable
+from ..ros_glue import CROSSING_DEPTH, latched_qos, package_executable
 from .launcher import NODES
 from .scan_processes import RESULT_WAIT, scan_processes
 
@@ -92,9 +92,8 @@ class PipelineListener:
         self.crossings: list[list[float]] = []
         self.truth_history: list[list[float]] = []
         self.node.create_subscription(Float64MultiArray, "bridge/modal_frequencies", self._on_truth, latched)
-        # depth 10: two estimates the identifier ends back to back are both kept
         self.node.create_subscription(Float64MultiArray, "identification/crossing_frequencies",
-                                      lambda m: self.crossings.append(list(m.data)), latched_qos(10))
+                                      lambda m: self.crossings.append(list(m.data)), latched_qos(CROSSING_DEPTH))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.diagnostics: dict[str, str] = {}
