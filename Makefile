@@ -26,8 +26,8 @@ setup-test: $(VENV)/.test
 
 # byte-compile the package where the editable install reads it (the source tree), as a
 # regular install would: with PYTHONDONTWRITEBYTECODE set, every process (each node,
-# each vbi-simulate) would otherwise compile every module it imports again, 0.1-0.3 s
-# each start; only what changed since the last run is compiled again
+# each vbi-simulate) would otherwise compile every module it imports again (~40 ms of
+# each vbi-simulate start here); only what changed since the last run is compiled again
 bytecode: setup
 	$(PY) -m compileall -q vbi_ros
 
