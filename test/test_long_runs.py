@@ -79,6 +79,8 @@ def test_the_advice_is_right():
     ("vehicle.model=wheel_two_mass", "road.profile=iso8608", "solver.substeps=1"),
     ("bridge.model=modal", "road.profile=smooth", "solver.substeps=2"),
     ("bridge.model=modal", "road.profile=iso8608", "solver.substeps=4"),
+    ("vehicle.model=two_axle", "vehicle.axle_spacing=2.5", "vehicle.front_axle_distance=1.25",
+     "vehicle.pitch_inertia=2200.0", "bridge.model=modal", "road.profile=smooth", "solver.substeps=2"),
 ])
 def test_estimate_bounds_what_a_pass_allocates(overrides):
     """tracemalloc peak of whole passes (numpy allocations are traced) below the estimate,

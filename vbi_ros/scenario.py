@@ -715,11 +715,14 @@ MEMORY_PER_SAMPLE = 100
 #: ... but without contact tables (the undamaged modal bridge on the compiled path, its
 #: sines evaluated in the step) the pass's peak is the run's, not the set-up's: the kept
 #: road input per step and contact (x_c, r̄, r̄', r̄'', Δx, the contact points, ...) and
-#: per sample the run's rows and output arrays (measured on the modal bridge: growth
-#: 378, 443 and 573 B per sample at 1, 2 and 4 sub-steps, smooth and ISO 8608 roads,
-#: point contact and wheel: 65 B per step + 313 B per sample) ...
+#: per sample its values (the kernel's row and the output arrays; measured on the modal
+#: bridge with one-axle vehicles: growth 378, 443 and 573 B per sample at 1, 2 and 4
+#: sub-steps, smooth and ISO 8608 roads, point contact and wheel: 65 B per step + 313 B
+#: for a sample's 34 values; held out from that fit: two_axle.yaml's 59 values, 909 B
+#: measured at 2 sub-steps against 908 estimated; 20 modes, 45 m, 12 m/s, 3 sub-steps 492
+#: against 526; 40 modes, 20 m, 8 m/s, 8 sub-steps 904 against 886) ...
 MEMORY_PER_STEP_NO_TABLES = 72
-MEMORY_PER_SAMPLE_NO_TABLES = 340
+MEMORY_PER_OUTPUT_VALUE = 10
 #: ... and what does not grow with the pass: road and wheel-envelope work blocks (up to
 #: ~80 MiB measured for the wheel model on an ISO 8608 road), the bridge matrices
 MEMORY_FIXED = 128 * 2**20
@@ -761,9 +764,19 @@ def contact_tables_made(p: Mapping[str, Any]) -> bool:
 
 
 def memory_per_sample(p: Mapping[str, Any]) -> int:
-    """Bytes per sensor sample: :data:`MEMORY_PER_SAMPLE`, or :data:`MEMORY_PER_SAMPLE_NO_TABLES`
-    where the pass makes no contact tables (:func:`contact_tables_made`)."""
-    return MEMORY_PER_SAMPLE if contact_tables_made(p) else MEMORY_PER_SAMPLE_NO_TABLES
+    """Bytes per sensor sample: :data:`MEMORY_PER_SAMPLE`, or where the pass makes no
+    contact tables (:func:`contact_tables_made`) :data:`MEMORY_PER_OUTPUT_VALUE` × the
+    values a sample has: the kernel's row (:func:`vbi_ros.physics._fast.sample_columns`)
+    and the output arrays (SAMPLE_FIELDS, AXLE_FIELDS per axle of a two-axle vehicle)."""
+    if contact_tables_made(p):
+        return MEMORY_PER_SAMPLE
+    from .physics._fast import sample_columns
+    from .physics.vbi import AXLE_FIELDS, SAMPLE_FIELDS
+
+    scan = vehicle_from_params(p).dynamics(p["gravity"])
+    axles = sum(1 for a in scan.axle_names if a)
+    values = sample_columns(scan.n_dofs, scan.n_contacts) + len(SAMPLE_FIELDS) + axles * len(AXLE_FIELDS)
+    return MEMORY_PER_OUTPUT_VALUE * values
 
 
 def memory_estimate(p: Mapping[str, Any]) -> int:
