@@ -1,8 +1,9 @@
 """Helpers for cross-process ROS 2 tests (reusable by every node test).
 
 * :func:`claim_domain_id` - a ``ROS_DOMAIN_ID`` in 1..100 that no other test run on this
-  machine holds (derived from the pid, collisions resolved with ``flock`` lock files, so
-  a killed run never leaves a stale claim).
+  machine holds, a new one at every call (derived from the pid, collisions resolved with
+  ``flock`` lock files, so a killed run never leaves a stale claim).
+* :data:`UDP_ONLY` - the environment of processes a test SIGKILLs.
 * :func:`ros_env` - the environment for child processes: that domain id,
   ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, unbuffered Python output.
 * :func:`start_process` / :func:`start_node_module` - start a node as a separate process,
@@ -30,13 +31,15 @@ _claimed: dict[int, int] = {}   # domain id -> open lock fd (held for the proces
 
 
 def claim_domain_id() -> int:
-    """A ROS_DOMAIN_ID in 1..100, stable for this process, unique among live claimants."""
-    if _claimed:
-        return next(iter(_claimed))
+    """A ROS_DOMAIN_ID in 1..100 that no live claimant holds and this process has not
+    used before (every call a new one: a module, or a test, never inherits a domain in
+    which an earlier test SIGKILLed a node, see :data:`UDP_ONLY`)."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = os.getpid() % 100
+    start = (os.getpid() + len(_claimed)) % 100
     for i in range(100):
         domain = (start + i) % 100 + 1
+        if domain in _claimed:
+            continue
         fd = os.open(LOCK_DIR / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -46,6 +49,15 @@ def claim_domain_id() -> int:
         _claimed[domain] = fd
         return domain
     raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+
+
+#: for the processes of a test that SIGKILLs ROS nodes: after a SIGKILL, Fast DDS's
+#: shared-memory transport (its default on one host) can leave the next participants of
+#: that domain without data for seconds (Fast-DDS issues #5469, #5053, #2811); measured
+#: here: 3 SIGKILLed participants before the live monitoring scan delayed its first
+#: crossing estimate by 0.36-0.86 s in 2 runs of 6, never in 24 runs without them or
+#: with them on UDP, and that test failed in CI with one crossing lost
+UDP_ONLY = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
 
 def ros_env(domain_id: int | None = None, extra: Mapping[str, str] | None = None) -> dict[str, str]:

@@ -230,7 +230,9 @@ def test_bag_cli_info(crossing):
 # ------------------------------------------------------------------ signals
 def record_until_signal(env, d, sig, **params):
     """Record part of a 6 s crossing and stop the recorder with ``sig`` after ~2 s of data."""
-    from ros_helpers import start_process
+    from ros_helpers import UDP_ONLY, start_process
+    if sig == signal.SIGKILL:
+        env = dict(env, **UDP_ONLY)
     out = d / "bag"
     rec = start_recorder(env, d, output=str(out), **params)
     sim = None

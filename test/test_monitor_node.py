@@ -14,7 +14,16 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from ros_helpers import fast_executor, kill, ros_test_node, spin_until, start_node_module, stop_process, wait_exit  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    UDP_ONLY,
+    fast_executor,
+    kill,
+    ros_test_node,
+    spin_until,
+    start_node_module,
+    stop_process,
+    wait_exit,
+)
 from vbi_ros.ros_glue import latched_qos  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -58,7 +67,7 @@ def stored(path) -> list[tuple]:
 
 def test_monitor_node_sigkill_mid_campaign(ros, env, tmp_path):
     node, ex = ros
-    env = dict(env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")    # shared memory after a SIGKILL: see README
+    env = dict(env, **UDP_ONLY)          # its processes are SIGKILLed
     path = tmp_path / "monitoring.db"
     params = {"database": str(path), "sources": SOURCES, "baseline_crossings": 10, "false_alarm_rate": 1e-3,
               "status_period": 0.5}

@@ -34,6 +34,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ros_helpers import (  # noqa: E402
+    UDP_ONLY,
     Recorder,
     fast_executor,
     kill,
@@ -560,7 +561,7 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
     # subscriber keeps both transports)
     # ... and announce a 2 s lease, so that the killed recorders are dropped soon (after the
     # default 20 s a new reader was still seen without data under heavy load)
-    env = dict(env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4", FASTRTPS_DEFAULT_PROFILES_FILE=str(SHORT_LEASE_PROFILE))
+    env = dict(env, **UDP_ONLY, FASTRTPS_DEFAULT_PROFILES_FILE=str(SHORT_LEASE_PROFILE))
     rng = np.random.default_rng(6)
     trials = [(sig, float(rng.uniform(0.3, 2.0)))
               for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL) for _ in range(3)]
