@@ -46,8 +46,9 @@ bag: setup bytecode
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	  $(VENV)/bin/vbi-scan config/paper.yaml --record bags/paper_crossing --json bags/paper_crossing.json
 
+# the 25 slowest tests are listed at the end (where the suite's time goes)
 test: setup-test bytecode
-	$(PY) -m pytest -q --timeout=600
+	$(PY) -m pytest -q --timeout=600 --durations=25
 
 bench: setup
 	$(PY) bench/speed.py
