@@ -61,6 +61,7 @@ def build_workspace(root: Path, env: Mapping[str, str] | None = None) -> Path:
                           cwd=ws, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
     assert proc.returncode == 0, f"colcon build failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
     byte_compile(ws)
+    seed_numba_cache(ws)
     warm_numba_cache(ws, env)
     return ws
 
@@ -91,6 +92,23 @@ def byte_compile(ws: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "compileall", "-q", str(ws / "install" / PACKAGE)],
                           capture_output=True, text=True, timeout=BUILD_TIMEOUT)
     assert proc.returncode == 0, f"compileall failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+
+
+def seed_numba_cache(ws: Path) -> None:
+    """Copy the kernels this checkout has compiled already (``__pycache__/*.nbi, *.nbc``
+    next to the sources) to the installed package: numba keys a cached kernel on the
+    SHA-256 of its source file's text and on the signature, not on the path, so the
+    install loads the ones whose source it has unchanged and compiles only the others in
+    :func:`warm_numba_cache` (a cold compile of every kernel bridge_sim starts with is
+    30-50 s of the suite)."""
+    installed = [p.parent for p in (ws / "install").rglob(f"{PACKAGE}/__init__.py")]
+    if len(installed) != 1:
+        return                              # no single installed package: compile instead
+    root = installed[0]
+    for cached in (REPO / PACKAGE).rglob("__pycache__/*.nb[ic]"):
+        dest = root / cached.relative_to(REPO / PACKAGE)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(cached, dest)
 
 
 def warm_numba_cache(ws: Path, env: Mapping[str, str]) -> None:
