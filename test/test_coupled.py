@@ -24,6 +24,21 @@ CASES = [
 ]
 
 
+_REFERENCES: dict = {}      # (model, ζ, road) -> (t, reference): one DOP853 solve (12-20 s) for both bridges
+
+
+def _reference(t, model, zeta, road) -> dict:
+    """:func:`modal_reference` of a case at ``t``, solved once for the FE and the modal bridge."""
+    key = (model, zeta, id(road))
+    if key not in _REFERENCES or not np.array_equal(_REFERENCES[key][0], t):
+        # the single sprung mass has no axle: its unsprung_mass is ignored
+        axle = 0.0 if model == "sprung_mass" else 150.0
+        _REFERENCES[key] = t, modal_reference(t, PAPER_BRIDGE, dict(sprung_mass=1500.0, unsprung_mass=axle,
+                                                                   suspension_stiffness=170e3, damping_ratio=zeta,
+                                                                   speed=5.0), road)
+    return _REFERENCES[key][1]
+
+
 @pytest.mark.parametrize("bridge_model", ["fe", "modal"])
 @pytest.mark.parametrize("model,zeta,road", CASES, ids=lambda c: "SmoothRoad" if c is None else
                          str(c) if isinstance(c, (str, float)) else type(c).__name__)
@@ -40,11 +55,7 @@ def test_coupled_matches_modal_solve_ivp(model, zeta, road, bridge_model):
     st = VbiStepper(bridge, veh, Flat() if road is None else road, time_step=1e-3, substeps=4)
     r = st.run()
     t = r["t"][::10]
-    # the single sprung mass has no axle: its unsprung_mass is ignored
-    axle = 0.0 if model == "sprung_mass" else 150.0
-    reference = modal_reference(t, PAPER_BRIDGE, dict(sprung_mass=1500.0, unsprung_mass=axle,
-                                                      suspension_stiffness=170e3, damping_ratio=zeta,
-                                                      speed=5.0), road)
+    reference = _reference(t, model, zeta, road)
     for name in ("bridge_mid_disp", "body_disp", "body_acc"):
         ref = reference[name]
         got = r[name][::10]
@@ -106,6 +117,21 @@ def test_averaging_accelerometer_matches_the_closed_form_mean(road_hz):
     assert mean["axle_acc"][0] == point["axle_acc"][0]          # t = 0: a point value
     # the body (a 1.7 Hz suspension) is the same either way to its own period mean
     np.testing.assert_allclose(mean["body_vel"], point["body_vel"], atol=1e-12)
+
+
+_REFERENCES: dict = {}      # (model, ζ, road) -> (t, reference): one DOP853 solve (12-20 s) for both bridges
+
+
+def _reference(t, model, zeta, road) -> dict:
+    """:func:`modal_reference` of a case at ``t``, solved once for the FE and the modal bridge."""
+    key = (model, zeta, id(road))
+    if key not in _REFERENCES or not np.array_equal(_REFERENCES[key][0], t):
+        # the single sprung mass has no axle: its unsprung_mass is ignored
+        axle = 0.0 if model == "sprung_mass" else 150.0
+        _REFERENCES[key] = t, modal_reference(t, PAPER_BRIDGE, dict(sprung_mass=1500.0, unsprung_mass=axle,
+                                                                   suspension_stiffness=170e3, damping_ratio=zeta,
+                                                                   speed=5.0), road)
+    return _REFERENCES[key][1]
 
 
 @pytest.mark.parametrize("bridge_model", ["fe", "modal"])
