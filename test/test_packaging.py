@@ -57,8 +57,10 @@ def fresh_venv(tmp_path_factory):
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
     pip = [str(venv / "bin" / "python"), "-m", "pip", "--disable-pip-version-check", "-q"]
     # one resolution for both steps (the ROS wheels, then `pip install .`): what is not a
-    # dependency of the ROS wheels must come from setup.py's install_requires
-    proc = subprocess.run(pip + ["install", *_ros_requirements(), "."], cwd=src, capture_output=True,
+    # dependency of the ROS wheels must come from setup.py's install_requires; --no-compile:
+    # byte-compiling every installed module (numpy, scipy, numba, rclpy ...) took 30 of the
+    # fixture's 70 s, the few processes below compile what they import for 5 s
+    proc = subprocess.run(pip + ["install", "--no-compile", *_ros_requirements(), "."], cwd=src, capture_output=True,
                           text=True, timeout=PIP_TIMEOUT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return venv, src
