@@ -119,21 +119,6 @@ def test_averaging_accelerometer_matches_the_closed_form_mean(road_hz):
     np.testing.assert_allclose(mean["body_vel"], point["body_vel"], atol=1e-12)
 
 
-_REFERENCES: dict = {}      # (model, ζ, road) -> (t, reference): one DOP853 solve (12-20 s) for both bridges
-
-
-def _reference(t, model, zeta, road) -> dict:
-    """:func:`modal_reference` of a case at ``t``, solved once for the FE and the modal bridge."""
-    key = (model, zeta, id(road))
-    if key not in _REFERENCES or not np.array_equal(_REFERENCES[key][0], t):
-        # the single sprung mass has no axle: its unsprung_mass is ignored
-        axle = 0.0 if model == "sprung_mass" else 150.0
-        _REFERENCES[key] = t, modal_reference(t, PAPER_BRIDGE, dict(sprung_mass=1500.0, unsprung_mass=axle,
-                                                                   suspension_stiffness=170e3, damping_ratio=zeta,
-                                                                   speed=5.0), road)
-    return _REFERENCES[key][1]
-
-
 @pytest.mark.parametrize("bridge_model", ["fe", "modal"])
 def test_banded_solver_equals_dense_paper_matrices(bridge_model):
     """The banded Sherman-Morrison step solves exactly the paper's matrix form
