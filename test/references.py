@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
+import numba
 import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
@@ -97,31 +98,15 @@ def modal_reference(t_eval: np.ndarray, bridge: Mapping, vehicle: Mapping, road=
         xa = np.array([x])
         return road.height(xa)[0], road.slope(xa)[0], road.curvature(xa)[0]
 
-    def shapes(x):
-        if not 0.0 <= x <= length:
-            z = np.zeros(modes)
-            return z, z, z
-        s = np.sin(k * x)
-        return s, k * np.cos(k * x), -k * k * s
-
-    def accelerations(t, y):
-        qv, dqv, Y, dY = y[0], y[1], y[2:2 + modes], y[2 + modes:]
-        x = x0 + v * t
-        phi, dphi, ddphi = shapes(x)
-        r, dr, ddr = road_at(x)
-        qu = phi @ Y + r
-        dqu = phi @ dY + v * (dphi @ Y) + v * dr
-        ddqv = (-cv * (dqv - dqu) - kv * (qv - qu)) / mv
-        # (m_n I + m_u φφᵀ) Ÿ = b with b = −φ[(m_v+m_u)g + m_v q̈_v + m_u(2vφ'·Ẏ + v²φ''·Y + v² r'')]
-        # − m_n ω² Y, solved by the Sherman-Morrison formula
-        known = (mv + mu) * gravity + mv * ddqv + mu * (2 * v * (dphi @ dY) + v * v * (ddphi @ Y) + v * v * ddr)
-        b = -phi * known - mn * wn2 * Y
-        ddY = b / mn - phi * (mu * (phi @ b) / mn**2) / (1 + mu * (phi @ phi) / mn)
-        return ddqv, ddY
+    consts = np.array([x0, v, length, mv, mu, kv, cv, mn, gravity])
 
     def rhs(t, y):
-        ddqv, ddY = accelerations(t, y)
-        return np.concatenate(([y[1], ddqv], y[2 + modes:], ddY))
+        x = x0 + v * t
+        return _modal_rhs(t, y, k, wn2, consts, *road_at(x))
+
+    def accelerations(t, y):
+        dy = rhs(t, y)
+        return dy[1], dy[2 + modes:]
 
     y0 = np.zeros(2 + 2 * modes)
     y0[0] = road_at(x0)[0]
@@ -133,6 +118,55 @@ def modal_reference(t_eval: np.ndarray, bridge: Mapping, vehicle: Mapping, road=
     acc = [accelerations(t, y) for t, y in zip(sol.t, sol.y.T)]
     return {"body_disp": sol.y[0], "body_acc": np.array([a[0] for a in acc]),
             "bridge_mid_disp": mid @ sol.y[2:2 + modes], "bridge_mid_acc": np.array([mid @ a[1] for a in acc])}
+
+
+@numba.njit(cache=True)
+def _modal_rhs(t, y, k, wn2, consts, r, dr, ddr):
+    """dy/dt of :func:`modal_reference`'s state y = (q_v, q̇_v, Y, Ẏ) at time t, the road
+    (r, r', r'') given at the contact point x_c = x_0 + vt.  Shapes φ_n = sin(k_n x),
+    zero off the bridge; q_u = φ·Y + r, q̇_u = φ·Ẏ + v φ'·Y + v r';
+    q̈_v = (−c_v (q̇_v − q̇_u) − k_v (q_v − q_u)) / m_v; (m_n I + m_u φφᵀ) Ÿ = b with
+    b = −φ[(m_v+m_u)g + m_v q̈_v + m_u(2vφ'·Ẏ + v²φ''·Y + v² r'')] − m_n ω² Y, solved by
+    the Sherman-Morrison formula.  Compiled: the Python version's 30 µs per call were 3/4
+    of a 10 s solve."""
+    x0, v, length, mv, mu, kv, cv, mn, gravity = consts
+    modes = k.shape[0]
+    x = x0 + v * t
+    qv, dqv = y[0], y[1]
+    phi = np.zeros(modes)
+    dphi = np.zeros(modes)
+    ddphi = np.zeros(modes)
+    if 0.0 <= x <= length:
+        for i in range(modes):
+            s = math.sin(k[i] * x)
+            phi[i] = s
+            dphi[i] = k[i] * math.cos(k[i] * x)
+            ddphi[i] = -k[i] * k[i] * s
+    pY = pdY = dpY = dpdY = ddpY = pp = 0.0
+    for i in range(modes):
+        pY += phi[i] * y[2 + i]
+        pdY += phi[i] * y[2 + modes + i]
+        dpY += dphi[i] * y[2 + i]
+        dpdY += dphi[i] * y[2 + modes + i]
+        ddpY += ddphi[i] * y[2 + i]
+        pp += phi[i] * phi[i]
+    qu = pY + r
+    dqu = pdY + v * dpY + v * dr
+    ddqv = (-cv * (dqv - dqu) - kv * (qv - qu)) / mv
+    known = (mv + mu) * gravity + mv * ddqv + mu * (2 * v * dpdY + v * v * ddpY + v * v * ddr)
+    dy = np.empty_like(y)
+    dy[0] = dqv
+    dy[1] = ddqv
+    pb = 0.0
+    b = np.empty(modes)
+    for i in range(modes):
+        b[i] = -phi[i] * known - mn * wn2[i] * y[2 + i]
+        pb += phi[i] * b[i]
+    corr = mu * pb / mn**2 / (1 + mu * pp / mn)
+    for i in range(modes):
+        dy[2 + i] = y[2 + modes + i]
+        dy[2 + modes + i] = b[i] / mn - phi[i] * corr
+    return dy
 
 
 def vehicle_modal_reference(t_eval: np.ndarray, bridge: Mapping, vehicle: Mapping, road=None, *,
