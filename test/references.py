@@ -127,8 +127,7 @@ def _modal_rhs(t, y, k, wn2, consts, r, dr, ddr):
     zero off the bridge; q_u = φ·Y + r, q̇_u = φ·Ẏ + v φ'·Y + v r';
     q̈_v = (−c_v (q̇_v − q̇_u) − k_v (q_v − q_u)) / m_v; (m_n I + m_u φφᵀ) Ÿ = b with
     b = −φ[(m_v+m_u)g + m_v q̈_v + m_u(2vφ'·Ẏ + v²φ''·Y + v² r'')] − m_n ω² Y, solved by
-    the Sherman-Morrison formula.  Compiled: the Python version's 30 µs per call were 3/4
-    of a 10 s solve."""
+    the Sherman-Morrison formula."""
     x0, v, length, mv, mu, kv, cv, mn, gravity = consts
     modes = k.shape[0]
     x = x0 + v * t
