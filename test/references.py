@@ -98,11 +98,11 @@ def modal_reference(t_eval: np.ndarray, bridge: Mapping, vehicle: Mapping, road=
         xa = np.array([x])
         return road.height(xa)[0], road.slope(xa)[0], road.curvature(xa)[0]
 
-    consts = np.array([x0, v, length, mv, mu, kv, cv, mn, gravity])
+    consts = np.array([v, length, mv, mu, kv, cv, mn, gravity])
 
     def rhs(t, y):
         x = x0 + v * t
-        return _modal_rhs(t, y, k, wn2, consts, *road_at(x))
+        return _modal_rhs(x, y, k, wn2, consts, *road_at(x))
 
     def accelerations(t, y):
         dy = rhs(t, y)
@@ -121,16 +121,15 @@ def modal_reference(t_eval: np.ndarray, bridge: Mapping, vehicle: Mapping, road=
 
 
 @numba.njit(cache=True)
-def _modal_rhs(t, y, k, wn2, consts, r, dr, ddr):
-    """dy/dt of :func:`modal_reference`'s state y = (q_v, q̇_v, Y, Ẏ) at time t, the road
-    (r, r', r'') given at the contact point x_c = x_0 + vt.  Shapes φ_n = sin(k_n x),
+def _modal_rhs(x, y, k, wn2, consts, r, dr, ddr):
+    """dy/dt of :func:`modal_reference`'s state y = (q_v, q̇_v, Y, Ẏ) with the contact
+    point at x = x_0 + vt and the road (r, r', r'') there.  Shapes φ_n = sin(k_n x),
     zero off the bridge; q_u = φ·Y + r, q̇_u = φ·Ẏ + v φ'·Y + v r';
     q̈_v = (−c_v (q̇_v − q̇_u) − k_v (q_v − q_u)) / m_v; (m_n I + m_u φφᵀ) Ÿ = b with
     b = −φ[(m_v+m_u)g + m_v q̈_v + m_u(2vφ'·Ẏ + v²φ''·Y + v² r'')] − m_n ω² Y, solved by
     the Sherman-Morrison formula."""
-    x0, v, length, mv, mu, kv, cv, mn, gravity = consts
+    v, length, mv, mu, kv, cv, mn, gravity = consts
     modes = k.shape[0]
-    x = x0 + v * t
     qv, dqv = y[0], y[1]
     phi = np.zeros(modes)
     dphi = np.zeros(modes)
