@@ -35,7 +35,7 @@ def claim_domain_id() -> int:
     used before (every call a new one: a module, or a test, never inherits a domain in
     which an earlier test SIGKILLed a node, see :data:`UDP_ONLY`)."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = (os.getpid() + len(_claimed)) % 100
+    start = os.getpid() % 100
     for i in range(100):
         domain = (start + i) % 100 + 1
         if domain in _claimed:
