@@ -8,7 +8,7 @@ PIP    := $(VENV)/bin/pip
 CONFIG ?= config/paper.yaml
 OUT    ?= results
 
-.PHONY: setup setup-test bytecode scan test bench bag clean
+.PHONY: setup setup-test bytecode kernels scan test bench bag clean
 
 $(VENV)/.runtime: requirements.txt setup.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -46,9 +46,23 @@ bag: setup bytecode
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	  $(VENV)/bin/vbi-scan config/paper.yaml --record bags/paper_crossing --json bags/paper_crossing.json
 
-# the 25 slowest tests are listed at the end (where the suite's time goes)
-test: setup-test bytecode
-	$(PY) -m pytest -q --timeout=600 --durations=25
+# compile the simulator's numba kernels, one process per bridge class (vbi_ros/kernels.py):
+# ~1 min on 2 cores the first time, a few seconds once they are in the cache
+kernels: setup bytecode
+	$(PY) -m vbi_ros.kernels
+
+# the suite in two parts: the tests that start no ROS 2 processes on TEST_JOBS workers
+# (pytest-xdist, a module per worker), then the ROS tests one at a time (they time
+# real-time streams, DDS discovery and signals: they get the machine to themselves);
+# both parts always run, the exit status is the first failure's; each part lists its
+# 25 slowest tests (where the suite's time goes)
+TEST_JOBS ?= auto
+PYTEST    := $(PY) -m pytest -q --timeout=600 --durations=25
+test: setup-test bytecode kernels
+	status=0; \
+	$(PYTEST) -n $(TEST_JOBS) --dist loadfile -m "not ros" || status=$$?; \
+	$(PYTEST) -m ros || { s=$$?; [ $$status -ne 0 ] || status=$$s; }; \
+	exit $$status
 
 bench: setup
 	$(PY) bench/speed.py
