@@ -23,7 +23,8 @@ Signals
        makes its resources.  A :class:`~vbi_ros.params.ParameterError` ends the process
        with exit status 2 and one FATAL log line ``invalid parameter: <name, value,
        allowed range>``; a :class:`NodeFailure` with status 1 and one line
-       ``<node>: error: <reason>`` on stderr.
+       ``<node>: error: <reason>`` on stderr.  Either way the node it had built so far
+       is destroyed before the context is shut down.
     3. ``node.run(executor)`` in the main thread (a ``SingleThreadedExecutor`` holding
        the node): returns at the node's normal end, or soon after :func:`running` turns
        false.  A :class:`NodeFailure` raised there: status 1, the same one line.
@@ -168,6 +169,32 @@ def _report(name: str, exc: NodeFailure) -> None:
     sys.stderr.flush()
 
 
+def _partial_node(exc: BaseException, node_class):
+    """The node whose ``__init__`` raised ``exc`` (the ``self`` of a frame of its
+    traceback), or None.  It exists as an rcl node once ``Node.__init__`` has run."""
+    tb = exc.__traceback__
+    while tb is not None:
+        candidate = tb.tb_frame.f_locals.get("self")
+        if isinstance(candidate, node_class):
+            return candidate
+        tb = tb.tb_next
+    return None
+
+
+def _destroy_partial(exc: BaseException, node_class) -> None:
+    """Destroy the node a failed ``__init__`` left behind, before the context is shut
+    down: as at a normal end, rather than by the garbage collector at interpreter exit,
+    after the shutdown (the order in which rclpy and Fast DDS have been seen to hang, see
+    docs/design-notes.md)."""
+    node = _partial_node(exc, node_class)
+    if node is None:
+        return
+    try:
+        node.destroy_node()
+    except Exception:   # half-built (Node.__init__ itself failed): nothing to destroy
+        pass
+
+
 def run_node(node_class, args=None, **kwargs) -> int:
     """The ``main()`` of a node (see the module docstring); the process exit status.
 
@@ -189,10 +216,12 @@ def run_node(node_class, args=None, **kwargs) -> int:
         node = node_class(**kwargs)
     except ParameterError as exc:
         rclpy.logging.get_logger(node_class.NAME).fatal(f"invalid parameter: {exc}")
+        _destroy_partial(exc, node_class)
         rclpy.try_shutdown()
         return 2
     except NodeFailure as exc:
         _report(node_class.NAME, exc)
+        _destroy_partial(exc, node_class)
         rclpy.try_shutdown()
         return 1
     executor = SingleThreadedExecutor()
