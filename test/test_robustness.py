@@ -125,17 +125,27 @@ def steps(s: np.ndarray):
     return [(int(i), int(d[i])) for i in bad[:5]]
 
 
+#: rclpy's own SIGINT handler would only shut the context down and leave the sleep running
+#: (the fixture then SIGKILLed it after 10 s, a shared-memory participant killed in this
+#: module's domain, see ros_helpers.UDP_ONLY): without it, SIGINT ends the sleep and the
+#: node is destroyed before the shutdown
 STALLED_SUBSCRIBER = """
 import sys, time
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
-rclpy.init()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("stalled_monitor")
 qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 node.create_subscription(Imu, "vehicle/body/imu", lambda msg: None, qos)
 print("stalled_monitor: subscribed, never spinning", flush=True)
-time.sleep(float(sys.argv[1]))        # never spins: its reader queue fills and stays full
+try:
+    time.sleep(float(sys.argv[1]))    # never spins: its reader queue fills and stays full
+except KeyboardInterrupt:
+    pass
+node.destroy_node()
+rclpy.try_shutdown()
 """
 
 
