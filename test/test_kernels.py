@@ -3,6 +3,12 @@
 Each case must compile the kernel of its bridge class and no other case's (two processes
 compiling the same kernel would do the minute-long work twice), and together they must
 cover the step of every bridge class and both envelope paths of the road."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import pytest
 
 pytest.importorskip("numba")
@@ -32,3 +38,37 @@ def test_bad_jobs_is_refused(capsys):
         kernels.main(["--jobs", "0"])
     assert exc.value.code == 2
     assert "--jobs must be >= 1, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("signum, group", [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["ctrl-c to the group", "sigterm"])
+def test_an_interrupt_ends_every_process_quietly(tmp_path, signum, group):
+    """Ctrl-C (SIGINT to the process group) or SIGTERM to the process while the kernels
+    compile (an empty cache): exit 130, one line on stderr, no traceback, no worker left."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert "compiling" in proc.stdout.readline()
+        time.sleep(3.0)                                   # the workers are compiling by now
+        if group:
+            os.killpg(proc.pid, signum)
+        else:
+            os.kill(proc.pid, signum)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, (out, err)
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines() == ["vbi_ros kernels: interrupted (what finished is cached; a run compiles "
+                                        "the rest)"], err
+    deadline = time.monotonic() + 5.0                    # the whole group is gone
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("processes of the group are still running 5 s after the parent exited")

@@ -22,9 +22,9 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable
 
 __all__ = ["KERNEL_CASES", "compile_kernels", "compiled_kernels", "main"]
@@ -62,6 +62,13 @@ def compiled_kernels() -> list[str]:
     return sorted(names)
 
 
+def _worker_start() -> None:
+    """Workers ignore SIGINT (Ctrl-C reaches the whole process group): the parent
+    terminates them, even inside a compile (numba writes a cache entry to a temporary
+    file and renames it, so a compile cut short leaves nothing half-written)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _run_case(passes: tuple[dict[str, Any], ...]) -> tuple[float, list[str]]:
     """The short passes of a case in this (worker) process: (wall s, compiled kernels)."""
     from .scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
@@ -82,13 +89,20 @@ def compile_kernels(jobs: int | None = None,
     jobs = len(KERNEL_CASES) if jobs is None else max(1, int(jobs))
     done: dict[str, list[str]] = {}
     # spawn: the workers start clean (no numba state, no threads inherited from a caller)
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {name: pool.submit(_run_case, passes) for name, passes in KERNEL_CASES.items()}
-        for name, future in futures.items():
-            seconds, kernels = future.result()
+    pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_start)
+    try:
+        results = {name: pool.apply_async(_run_case, (passes,)) for name, passes in KERNEL_CASES.items()}
+        for name, result in results.items():
+            seconds, kernels = result.get()
             done[name] = kernels
             if report is not None:
                 report(name, seconds, kernels)
+        pool.close()
+    except BaseException:
+        pool.terminate()     # SIGTERM to every worker, mid-compile or not
+        raise
+    finally:
+        pool.join()
     return done
 
 
@@ -100,13 +114,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     start = time.perf_counter()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)   # SIGTERM ends it as Ctrl-C does
 
     def report(name: str, seconds: float, kernels: list[str]) -> None:
         print(f"  {name}: {seconds:5.1f} s", flush=True)
 
     print(f"vbi_ros kernels: compiling {len(KERNEL_CASES)} classes "
           f"(cache: {os.environ.get('NUMBA_CACHE_DIR') or '__pycache__ next to the source'})", flush=True)
-    compile_kernels(args.jobs, report)
+    try:
+        compile_kernels(args.jobs, report)
+    except KeyboardInterrupt:
+        print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
+              file=sys.stderr, flush=True)
+        return 130
     print(f"vbi_ros kernels: ready in {time.perf_counter() - start:.1f} s", flush=True)
     return 0
 
