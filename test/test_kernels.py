@@ -25,7 +25,7 @@ ROAD_KERNELS = {"_road_fast.harmonic_derivatives", "_road_fast.envelope_concave"
 def test_each_case_compiles_its_own_step_kernel_and_all_are_covered():
     reports = []
     compiled = kernels.compile_kernels(report=lambda name, seconds, names: reports.append((name, seconds)))
-    assert [name for name, _ in reports] == list(kernels.KERNEL_CASES)
+    assert sorted(name for name, _ in reports) == sorted(kernels.KERNEL_CASES)    # as they finish
     assert all(seconds > 0 for _, seconds in reports)
     steps = {name: STEP_KERNELS.intersection(names) for name, names in compiled.items()}
     assert all(len(s) == 1 for s in steps.values()), steps            # one step kernel per case
@@ -40,35 +40,44 @@ def test_bad_jobs_is_refused(capsys):
     assert "--jobs must be >= 1, got 0" in capsys.readouterr().err
 
 
+def processes_with(marker: str) -> list[int]:
+    """The pids of the processes whose environment holds ``marker`` (Linux /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/environ", "rb") as f:
+                    if marker.encode() in f.read():
+                        found.append(int(entry))
+            except OSError:
+                pass
+    return found
+
+
 @pytest.mark.parametrize("signum, group", [(signal.SIGINT, True), (signal.SIGTERM, False)],
                          ids=["ctrl-c to the group", "sigterm"])
 def test_an_interrupt_ends_every_process_quietly(tmp_path, signum, group):
     """Ctrl-C (SIGINT to the process group) or SIGTERM to the process while the kernels
-    compile (an empty cache): exit 130, one line on stderr, no traceback, no worker left."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
-    proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels"], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        assert "compiling" in proc.stdout.readline()
-        time.sleep(3.0)                                   # the workers are compiling by now
-        if group:
-            os.killpg(proc.pid, signum)
-        else:
-            os.kill(proc.pid, signum)
-        out, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, (out, err)
-    assert "Traceback" not in err, err
-    assert err.strip().splitlines() == ["vbi_ros kernels: interrupted (what finished is cached; a run compiles "
-                                        "the rest)"], err
-    deadline = time.monotonic() + 5.0                    # the whole group is gone
-    while time.monotonic() < deadline:
+    compile (an empty cache), at any moment of the start-up: exit 130, one line on
+    stderr, no traceback, no case process left."""
+    marker = str(tmp_path / "cache")
+    env = dict(os.environ, NUMBA_CACHE_DIR=marker)
+    for delay in (0.0, 3.0):
+        proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels"], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
-            os.killpg(proc.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail("processes of the group are still running 5 s after the parent exited")
+            assert "compiling" in proc.stdout.readline()
+            time.sleep(delay)                               # cases starting, then compiling
+            if group:
+                os.killpg(proc.pid, signum)
+            else:
+                os.kill(proc.pid, signum)
+            out, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 130, (delay, out, err)
+        assert "Traceback" not in err, err
+        assert err.strip().splitlines() == ["vbi_ros kernels: interrupted (what finished is cached; a run "
+                                            "compiles the rest)"], err
+        assert processes_with(marker) == [], (delay, "case processes left running")

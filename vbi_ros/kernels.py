@@ -14,16 +14,23 @@ finds every kernel in the cache.  With a warm cache it takes a few seconds.
 The cases compile: the finite element step with the anti-alias filter and the ISO 8608
 road kernels (harmonic sums, the concave envelope, and on a rough road the envelope
 search: Taylor tiles, lattice candidates, Newton refinement), the modal step on sine
-modes, and the modal step on tabled (damaged) modes.  :func:`compiled_kernels` names the compiled
-functions a process holds, so each case can report what it compiled.
+modes, and the modal step on tabled (damaged) modes.  :func:`compiled_kernels` names the
+compiled functions a process holds, so each case can report what it compiled.
+
+Each case runs as ``python -m vbi_ros.kernels --case NAME`` in a session of its own, so a
+Ctrl-C at the terminal reaches only this process, which then kills the cases (numba
+writes a cache entry to a temporary file and renames it: a compile cut short leaves
+nothing half-written) and exits with status 130.
 """
 from __future__ import annotations
 
 import argparse
-import multiprocessing
+import json
 import os
 import signal
+import subprocess
 import sys
+import tempfile
 import time
 from typing import Any, Callable
 
@@ -62,15 +69,8 @@ def compiled_kernels() -> list[str]:
     return sorted(names)
 
 
-def _worker_start() -> None:
-    """Workers ignore SIGINT (Ctrl-C reaches the whole process group): the parent
-    terminates them, even inside a compile (numba writes a cache entry to a temporary
-    file and renames it, so a compile cut short leaves nothing half-written)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _run_case(passes: tuple[dict[str, Any], ...]) -> tuple[float, list[str]]:
-    """The short passes of a case in this (worker) process: (wall s, compiled kernels)."""
+    """The short passes of a case in this process: (wall s, compiled kernels)."""
     from .scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
 
     start = time.perf_counter()
@@ -80,37 +80,67 @@ def _run_case(passes: tuple[dict[str, Any], ...]) -> tuple[float, list[str]]:
     return time.perf_counter() - start, compiled_kernels()
 
 
+#: how often the parent looks at its running cases, s
+POLL_PERIOD = 0.05
+
+
 def compile_kernels(jobs: int | None = None,
                     report: Callable[[str, float, list[str]], None] | None = None) -> dict[str, list[str]]:
     """Run every case of :data:`KERNEL_CASES` in its own process, ``jobs`` at a time
     (default: all at once: the compiles are CPU-bound, the OS shares the cores);
     ``report(case, seconds, kernels)`` as each finishes.  Returns the compiled kernels
-    per case.  A case that fails raises its exception here."""
+    per case.  A case that fails raises RuntimeError with the end of its stderr; an
+    exception here (KeyboardInterrupt) kills the cases still running first."""
     jobs = len(KERNEL_CASES) if jobs is None else max(1, int(jobs))
+    pending = list(KERNEL_CASES)
+    running: dict[str, tuple[subprocess.Popen, Any, Any]] = {}
     done: dict[str, list[str]] = {}
-    # spawn: the workers start clean (no numba state, no threads inherited from a caller)
-    pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_start)
+    # the cases import the same vbi_ros as this process
+    package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
     try:
-        results = {name: pool.apply_async(_run_case, (passes,)) for name, passes in KERNEL_CASES.items()}
-        for name, result in results.items():
-            seconds, kernels = result.get()
-            done[name] = kernels
-            if report is not None:
-                report(name, seconds, kernels)
-        pool.close()
-    except BaseException:
-        pool.terminate()     # SIGTERM to every worker, mid-compile or not
-        raise
+        while pending or running:
+            while pending and len(running) < jobs:
+                name = pending.pop(0)
+                out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+                proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels", "--case", name],
+                                        stdout=out, stderr=err, text=True, env=env, start_new_session=True)
+                running[name] = (proc, out, err)
+            finished = [name for name, (proc, _, _) in running.items() if proc.poll() is not None]
+            if not finished:
+                time.sleep(POLL_PERIOD)
+            for name in finished:
+                proc, out, err = running.pop(name)
+                out.seek(0)
+                err.seek(0)
+                text, errors = out.read(), err.read()
+                out.close()
+                err.close()
+                if proc.returncode != 0:
+                    raise RuntimeError(f"kernel case {name!r} failed (exit {proc.returncode}):\n{errors[-4000:]}")
+                result = json.loads(text.strip().splitlines()[-1])
+                done[name] = result["kernels"]
+                if report is not None:
+                    report(name, result["seconds"], result["kernels"])
     finally:
-        pool.join()
-    return done
+        for proc, out, err in running.values():
+            proc.kill()
+            proc.wait()
+            out.close()
+            err.close()
+    return {name: done[name] for name in KERNEL_CASES}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m vbi_ros.kernels", description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=None,
                     help=f"processes at a time (default: one per case, {len(KERNEL_CASES)})")
+    ap.add_argument("--case", choices=list(KERNEL_CASES), help=argparse.SUPPRESS)   # a worker's job
     args = ap.parse_args(argv)
+    if args.case is not None:
+        seconds, kernels = _run_case(KERNEL_CASES[args.case])
+        print(json.dumps({"seconds": seconds, "kernels": kernels}), flush=True)
+        return 0
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     start = time.perf_counter()
