@@ -20,7 +20,8 @@ compiled functions a process holds, so each case can report what it compiled.
 Each case runs as ``python -m vbi_ros.kernels --case NAME`` in a session of its own, so a
 Ctrl-C at the terminal reaches only this process, which then kills the cases (numba
 writes a cache entry to a temporary file and renames it: a compile cut short leaves
-nothing half-written) and exits with status 130.
+nothing half-written) and exits with status 130; SIGTERM does the same.  A SIGKILLed
+parent leaves its cases to finish their compiles and exit on their own.
 """
 from __future__ import annotations
 
