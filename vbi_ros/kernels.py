@@ -20,7 +20,8 @@ compiled functions a process holds, so each case can report what it compiled.
 Each case runs as ``python -m vbi_ros.kernels --case NAME`` in a session of its own, so a
 Ctrl-C at the terminal reaches only this process, which then kills the cases (numba
 writes a cache entry to a temporary file and renames it: a compile cut short leaves
-nothing half-written) and exits with status 130; SIGTERM does the same.  A SIGKILLed
+nothing half-written) and exits with status 130; SIGTERM does the same.  Both only set a
+flag that the parent looks at between its steps.  A SIGKILLed
 parent leaves its cases to finish their compiles and exit on their own.
 """
 from __future__ import annotations
@@ -86,12 +87,14 @@ POLL_PERIOD = 0.05
 
 
 def compile_kernels(jobs: int | None = None,
-                    report: Callable[[str, float, list[str]], None] | None = None) -> dict[str, list[str]]:
+                    report: Callable[[str, float, list[str]], None] | None = None,
+                    stopped: Callable[[], bool] = lambda: False) -> dict[str, list[str]]:
     """Run every case of :data:`KERNEL_CASES` in its own process, ``jobs`` at a time
     (default: all at once: the compiles are CPU-bound, the OS shares the cores);
     ``report(case, seconds, kernels)`` as each finishes.  Returns the compiled kernels
-    per case.  A case that fails raises RuntimeError with the end of its stderr; an
-    exception here (KeyboardInterrupt) kills the cases still running first."""
+    per case.  A case that fails raises RuntimeError with the end of its stderr.  Once
+    ``stopped()`` is true (looked at every :data:`POLL_PERIOD`), or on any exception, the
+    cases still running are killed; a stop then raises KeyboardInterrupt."""
     jobs = len(KERNEL_CASES) if jobs is None else max(1, int(jobs))
     pending = list(KERNEL_CASES)
     running: dict[str, tuple[subprocess.Popen, Any, Any]] = {}
@@ -101,6 +104,8 @@ def compile_kernels(jobs: int | None = None,
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
     try:
         while pending or running:
+            if stopped():
+                raise KeyboardInterrupt
             while pending and len(running) < jobs:
                 name = pending.pop(0)
                 out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
@@ -117,6 +122,9 @@ def compile_kernels(jobs: int | None = None,
                 text, errors = out.read(), err.read()
                 out.close()
                 err.close()
+                if stopped() or proc.returncode in (-signal.SIGINT, -signal.SIGTERM):
+                    # a case that started as the signal came can be in this process group still
+                    raise KeyboardInterrupt
                 if proc.returncode != 0:
                     raise RuntimeError(f"kernel case {name!r} failed (exit {proc.returncode}):\n{errors[-4000:]}")
                 result = json.loads(text.strip().splitlines()[-1])
@@ -145,7 +153,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     start = time.perf_counter()
-    signal.signal(signal.SIGTERM, signal.default_int_handler)   # SIGTERM ends it as Ctrl-C does
+    # SIGINT and SIGTERM only set a flag, which the loop looks at between its steps (a
+    # KeyboardInterrupt raised inside Popen could leave a started case untracked)
+    stop: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
 
     def report(name: str, seconds: float, kernels: list[str]) -> None:
         print(f"  {name}: {seconds:5.1f} s", flush=True)
@@ -153,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"vbi_ros kernels: compiling {len(KERNEL_CASES)} classes "
           f"(cache: {os.environ.get('NUMBA_CACHE_DIR') or '__pycache__ next to the source'})", flush=True)
     try:
-        compile_kernels(args.jobs, report)
+        compile_kernels(args.jobs, report, stopped=lambda: bool(stop))
     except KeyboardInterrupt:
         print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
               file=sys.stderr, flush=True)
