@@ -99,9 +99,13 @@ def compile_kernels(jobs: int | None = None,
     pending = list(KERNEL_CASES)
     running: dict[str, tuple[subprocess.Popen, Any, Any]] = {}
     done: dict[str, list[str]] = {}
-    # the cases import the same vbi_ros as this process
+    # the cases import the same vbi_ros as this process (a source tree or an egg-link is put
+    # first on their path; an installed package is found where it is, site-packages is
+    # not put ahead of the standard library)
+    env = dict(os.environ)
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
+    if os.path.basename(package_root) not in ("site-packages", "dist-packages"):
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)
     try:
         while pending or running:
             if stopped():
