@@ -102,8 +102,11 @@ def _results(specs, base, ident, noise, workers: int, scheduler: str | None):
     if scheduler:
         client = Client(scheduler)
     else:
+        # CRITICAL: at close, a worker's heartbeat can race the scheduler's shutdown and
+        # log its OSError with a traceback at ERROR (seen on a loaded machine); a pass that
+        # fails reaches this process as the exception of its future, not as a log line
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
         client = Client(cluster)
     try:
         futures = client.map(run_pass, [base] * len(specs), [ident] * len(specs), specs,
