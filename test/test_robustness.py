@@ -127,14 +127,16 @@ def steps(s: np.ndarray):
 
 #: rclpy's own SIGINT handler would only shut the context down and leave the sleep running
 #: (the fixture then SIGKILLed it after 10 s, a shared-memory participant killed in this
-#: module's domain, see ros_helpers.UDP_ONLY): without it, SIGINT ends the sleep and the
-#: node is destroyed before the shutdown
+#: module's domain, see ros_helpers.UDP_ONLY): without it, and with Python's handler set
+#: explicitly (a suite started in the background of a non-interactive shell inherits SIGINT
+#: ignored), SIGINT ends the sleep and the node is destroyed before the shutdown
 STALLED_SUBSCRIBER = """
-import sys, time
+import signal, sys, time
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
+signal.signal(signal.SIGINT, signal.default_int_handler)
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("stalled_monitor")
 qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
