@@ -157,11 +157,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     start = time.perf_counter()
-    # SIGINT and SIGTERM only set a flag, which the loop looks at between its steps (a
-    # KeyboardInterrupt raised inside Popen could leave a started case untracked)
-    stop: list[int] = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda number, _frame: stop.append(number))
+    # SIGINT and SIGTERM only set a flag, as for the nodes, which the loop looks at between
+    # its steps (a KeyboardInterrupt raised inside Popen could leave a started case untracked)
+    from .nodes.launcher import install
+
+    stop = install()
 
     def report(name: str, seconds: float, kernels: list[str]) -> None:
         print(f"  {name}: {seconds:5.1f} s", flush=True)
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"vbi_ros kernels: compiling {len(KERNEL_CASES)} classes "
           f"(cache: {os.environ.get('NUMBA_CACHE_DIR') or '__pycache__ next to the source'})", flush=True)
     try:
-        compile_kernels(args.jobs, report, stopped=lambda: bool(stop))
+        compile_kernels(args.jobs, report, stopped=lambda: stop["signal"] is not None)
     except KeyboardInterrupt:
         print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
               file=sys.stderr, flush=True)
