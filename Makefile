@@ -51,17 +51,22 @@ bag: setup bytecode
 kernels: setup bytecode
 	$(PY) -m vbi_ros.kernels
 
-# the suite in two parts: the tests that start no ROS 2 processes on TEST_JOBS workers
-# (pytest-xdist, a module per worker), then the ROS tests one at a time (they time
-# real-time streams, DDS discovery and signals: they get the machine to themselves);
-# both parts always run, the exit status is the first failure's; each part lists its
-# 25 slowest tests (where the suite's time goes)
-TEST_JOBS ?= auto
-PYTEST    := $(PY) -m pytest -q --timeout=600 --durations=25
+# the suite in three parts, each listing its 25 slowest tests (where the suite's time goes):
+#   1. the tests that start no ROS 2 processes, on TEST_JOBS workers (pytest-xdist, a
+#      module per worker: its fixtures are made once);
+#   2. the ROS tests, on ROS_TEST_JOBS workers: each module claims its own ROS_DOMAIN_ID,
+#      and they mostly wait on discovery, streams and signals;
+#   3. the `realtime` tests (they assert wall-clock rates, spacings or latencies), one at
+#      a time: they get the machine to themselves.
+# every part runs; the exit status is the first failure's
+TEST_JOBS     ?= auto
+ROS_TEST_JOBS ?= 2
+PYTEST        := $(PY) -m pytest -q --timeout=600 --durations=25
 test: setup-test bytecode kernels
 	status=0; \
-	$(PYTEST) -n $(TEST_JOBS) --dist loadfile -m "not ros" || status=$$?; \
-	$(PYTEST) -m ros || { s=$$?; [ $$status -ne 0 ] || status=$$s; }; \
+	$(PYTEST) -n $(TEST_JOBS) --dist loadfile -m "not ros and not realtime" || status=$$?; \
+	$(PYTEST) -n $(ROS_TEST_JOBS) --dist loadfile -m "ros and not realtime" || { s=$$?; [ $$status -ne 0 ] || status=$$s; }; \
+	$(PYTEST) -m realtime || { s=$$?; [ $$status -ne 0 ] || status=$$s; }; \
 	exit $$status
 
 bench: setup

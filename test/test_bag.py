@@ -336,6 +336,7 @@ def start_player(env, log_dir, bag, **params):
 
 
 @pytest.mark.ros
+@pytest.mark.realtime
 @pytest.mark.parametrize("rate,clock", [(1.0, True), (2.0, False)], ids=["rate1-clock", "rate2"])
 def test_player_replays_in_order_with_original_spacing(crossing, ros, env, tmp_path, rate, clock):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -158,6 +158,7 @@ def crossing(ros, start):
             node.destroy_subscription(rec.sub)
 
 
+@pytest.mark.realtime
 def test_crossing_in_real_time(ros, start):
     """1 s crossing at real time: every sample of both IMUs, 1 ms stamps, 1 kHz wall rate,
     REP 145 fields, the offline simulation's numbers; clock, odometry, midspan, frequencies."""
@@ -374,6 +375,7 @@ def test_clean_shutdown_mid_crossing(ros, start, sig):
     print(f"bridge_sim {signal.Signals(sig).name}: exited in {elapsed:.3f} s")
 
 
+@pytest.mark.realtime
 def test_set_real_time_factor_at_run_time(ros, start):
     node, ex = ros
     body = Recorder(node, Imu, "vehicle/body/imu", 10)

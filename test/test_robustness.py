@@ -155,6 +155,7 @@ rclpy.try_shutdown()
 CROSSING_1S = {"vehicle.start_position": 25.0, "simulation.real_time_factor": 1.0}
 
 
+@pytest.mark.realtime
 def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs):
     """A reliable depth-10 subscriber that never spins (its own process) must not slow the
     simulator down nor starve a healthy subscriber: exit 0 within the 1 s crossing, the

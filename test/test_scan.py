@@ -68,6 +68,7 @@ def test_iso_class_a_finds_modes_3_to_5(tmp_path):
         assert within(result["identified"], f), f"{f:.3f} Hz not within 1 %\n{table}"
 
 
+@pytest.mark.realtime
 def test_identifier_keeps_up_at_real_time_factor_10(tmp_path):
     """6001 samples in 0.6 s of wall time: the identifier's diagnostics account for every
     one (received on the bridge + gated off it) with no gap, duplicate or reordering."""

@@ -160,6 +160,7 @@ def test_bridge_sim_clock_reaches_best_effort_and_reliable_subscribers(scan):
     assert LAST_NS - 100_000_000 <= scan["probe_now"] <= LAST_NS    # rclpy's TimeSource followed it
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("name", ["A", "B"])
 def test_player_clock_agrees_with_the_replayed_stamps(scan, env, tmp_path, name):
     """clock_rate 200 Hz, rate 1: at each replayed Imu a use_sim_time node's clock reads that
