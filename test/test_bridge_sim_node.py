@@ -272,14 +272,13 @@ def test_two_passes(ros, start):
     """passes 2: stamps keep running 1 ms apart across the passes; each pass starts again
     from the initial state (same samples); at rest before the bridge z is exactly g."""
     node, ex = ros
-    for _ in range(2):                       # one retry (see test_crossing_in_real_time)
-        body = Recorder(node, Imu, "vehicle/body/imu", 10)
-        proc = start({"vehicle.start_position": -0.5, "simulation.duration": 0.3, "simulation.passes": 2,
-                      "simulation.real_time_factor": 1.0, "simulation.wait_for_subscribers": 1})
-        code = run_to_end(ex, proc, lambda: len(body) >= 602)
-        node.destroy_subscription(body.sub)
-        if len(body) == 602:
-            break
+    # a deep reader queue: a stall of this process (the suite runs two ROS tests at once)
+    # must not drop samples, which keep-last 10 at 1 kHz does after 10 ms
+    body = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+    proc = start({"vehicle.start_position": -0.5, "simulation.duration": 0.3, "simulation.passes": 2,
+                  "simulation.real_time_factor": 1.0, "simulation.wait_for_subscribers": 1})
+    code = run_to_end(ex, proc, lambda: len(body) >= 602)
+    node.destroy_subscription(body.sub)
     out, err = proc.output()
     assert code == 0, err
     assert_every_sample(body, 602)
