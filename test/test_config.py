@@ -3,8 +3,10 @@ what the issue specifies.  (8. Bad configuration gets clear errors.)"""
 import json
 import math
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -196,6 +198,41 @@ def test_cli_bad_config_exits_nonzero_with_clear_message(tmp_path):
     bad.write_text("bridge_sim:\n  ros__parameters:\n    bridge: [1, 2\n")
     res = cli(bad, "--out", tmp_path / "r.npz")
     assert res.returncode == 2 and "YAML" in res.stderr and "Traceback" not in res.stderr
+    # an OUT that cannot be written is refused before the run, with its reason, leaving nothing
+    folder = tmp_path / "a_file"
+    folder.write_text("")
+    res = cli(ROOT / "config/paper_verification.yaml", "--out", folder / "r.npz")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"cannot write {folder / 'r.npz'}: {folder} is a file" in res.stderr, res.stderr
+    assert "bridge frequencies" not in res.stdout and folder.read_text() == ""
+
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_cli_interrupted_mid_run_writes_nothing(tmp_path, sig):
+    """Ctrl-C or SIGTERM during the run (the slow banded path, ~10 s): exit status 130,
+    one line, no traceback, neither OUT nor its temporary file left."""
+    out = tmp_path / "r.npz"
+    proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
+                             "--out", str(out), "--quiet", "--set", "solver.method=banded"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # a suite started in a shell's background inherits SIGINT ignored
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        partial = tmp_path / "r.npz.partial.npz"
+        deadline = time.monotonic() + 60.0
+        while not partial.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)          # the temporary file is made just before the run
+        assert partial.exists(), proc.communicate()[1]
+        time.sleep(0.5)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == f"vbi-simulate: interrupted; {out} not written"
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def test_yaml_is_parsed_safely(tmp_path):

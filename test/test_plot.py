@@ -8,6 +8,7 @@ give exit status 1 and one line naming the file, never a traceback."""
 from __future__ import annotations
 
 import json
+import signal
 import struct
 import subprocess
 import sys
@@ -108,6 +109,45 @@ def test_plot_rough_road_from_default_config(good_bag, tmp_path):
     assert out.stat().st_size > 50_000
     assert png_size(out) == ROAD_SIZE          # with the wheel-path panel (paper.yaml: ISO road)
     assert not list(tmp_path.glob(".*partial"))
+
+
+
+#: vbi-plot with a SIGTERM (or SIGINT) sent to itself at one moment of its work: while the
+#: bag is read, or in the middle of writing the figure (after some bytes are on disk)
+INTERRUPT_AT = """
+import os, signal, sys
+import matplotlib.figure
+import vbi_ros.plot.recording as recording
+from vbi_ros.cli.plot import main
+sig, when = getattr(signal, sys.argv[1]), sys.argv[2]
+if when == "reading":
+    real = recording.read_recording
+    def read_recording(path):
+        os.kill(os.getpid(), sig)
+        return real(path)
+    recording.read_recording = read_recording
+else:
+    def savefig(self, fname, **kwargs):
+        with open(fname, "wb") as fh:
+            fh.write(b"half a figure")
+        os.kill(os.getpid(), sig)
+    matplotlib.figure.Figure.savefig = savefig
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+@pytest.mark.parametrize("sig,when", [("SIGTERM", "reading"), ("SIGTERM", "saving"), ("SIGINT", "saving")])
+def test_plot_interrupted_writes_nothing(good_bag, tmp_path, sig, when):
+    """Ctrl-C or SIGTERM while reading or while writing the figure: exit status 130, one
+    line, no traceback, neither the figure nor its temporary file left."""
+    out = tmp_path / "fig.png"
+    r = subprocess.run([sys.executable, "-c", INTERRUPT_AT, sig, when, str(good_bag), "--out", str(out)],
+                       capture_output=True, text=True, timeout=60, cwd=REPO,
+                       # a suite started in a shell's background inherits SIGINT ignored
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert r.returncode == 130, r.stderr
+    assert "Traceback" not in r.stderr and r.stderr.strip() == "vbi-plot: interrupted", r.stderr
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_plot_smooth_road_single_mcap_overwrite(good_bag, tmp_path):

@@ -33,7 +33,7 @@ optionally ``identifier_parameters``: JSON or YAML, either a flat
 Exit status: 0 on success; 1 for a missing, truncated, corrupt or empty bag, a bag
 without Imu data, a bad CONFIG, an unwritable output or an existing output without
 ``--overwrite`` (one line ``vbi-plot: error: <file>: <reason>`` on stderr); 2 for usage
-errors.
+errors; 130 after Ctrl-C or SIGTERM (no figure written).
 """
 from __future__ import annotations
 
@@ -44,6 +44,7 @@ from pathlib import Path
 
 from ..plot.errors import PlotError
 from ..plot.figure import DPI, FIGSIZE_ROAD, FIGSIZE_SMOOTH, FORMATS
+from . import INTERRUPTED, interrupt_on_sigterm
 
 __all__ = ["main", "PlotError", "DPI", "FIGSIZE_ROAD", "FIGSIZE_SMOOTH", "FORMATS"]
 
@@ -89,6 +90,7 @@ def _fail(text: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``vbi-plot``: decode, analyse, draw, save; returns the exit status (module doc)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    interrupt_on_sigterm()
     if any(a == "--database" or a.startswith("--database=") for a in argv):
         return main_database(argv)
     args = _parser().parse_args(argv)
@@ -119,9 +121,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f"{exc.filename or out}: {exc.strerror or exc}")
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
         print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - never a traceback
         return _fail(f"{args.bag}: unexpected failure: {type(exc).__name__}: {exc}")
     print(f"{PROG}: wrote {out}")
@@ -153,6 +155,9 @@ def main_database(argv: list[str]) -> int:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f"{exc.filename or out}: {exc.strerror or exc}")
+    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return INTERRUPTED
     print(f"{PROG}: wrote {out}")
     return 0
 

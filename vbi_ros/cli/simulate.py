@@ -22,7 +22,9 @@ bridge_mid_acc``;
 or ``bridge.modes`` replaced by the number used).
 
 Exit status: 0 on success, 2 for a bad configuration (the message names the parameter,
-its value and the allowed range), 1 for other failures.
+its value and the allowed range) or an OUT that cannot be written (refused before the
+run), 130 after Ctrl-C or SIGTERM, 1 for other failures.  RESULT.npz appears only
+complete: it is written beside OUT and renamed onto it, and nothing is left otherwise.
 """
 from __future__ import annotations
 
@@ -44,6 +46,7 @@ from ..scenario import (
     check_memory,
     stepper_from_params,
 )
+from . import INTERRUPTED, interrupt_on_sigterm
 
 OUTPUT_FIELDS = ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
                  "axle_acc", "body_vel", "axle_vel", "contact_force", "bridge_mid_disp", "bridge_mid_acc")
@@ -103,6 +106,15 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    interrupt_on_sigterm()
+    try:
+        return _run(args)
+    except KeyboardInterrupt:       # before or after the run (the run has its own message)
+        print("vbi-simulate: interrupted", file=sys.stderr)
+        return INTERRUPTED
+
+
+def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         out = out.with_suffix(out.suffix + ".npz") if out.suffix else out.with_suffix(".npz")
@@ -117,18 +129,34 @@ def main(argv: list[str] | None = None) -> int:
     if out.exists() and not args.overwrite:
         print(f"vbi-simulate: {out} exists; pass --overwrite to replace it", file=sys.stderr)
         return 2
+    # written next to OUT and renamed onto it: an interrupted or failed run leaves no OUT;
+    # made before the run, so that an OUT that cannot be written is refused at once
+    tmp = out.with_name(out.name + ".partial.npz")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
+        tmp.open("wb").close()
+    except OSError as exc:
+        why = f"{out.parent} is a file" if out.parent.is_file() else exc.strerror or exc
+        print(f"vbi-simulate: cannot write {out}: {why}", file=sys.stderr)
+        return 2
+    try:
         start = time.perf_counter()
         startup = compiler_startup()
         result = simulate(params, progress=not args.quiet)
         wall = time.perf_counter() - start
-        tmp = out.with_name(out.name + ".partial.npz")
         np.savez(tmp, **result)
         tmp.replace(out)
     except ParameterError as exc:
         print(f"vbi-simulate: configuration error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:          # e.g. the disk filled up while writing
+        print(f"vbi-simulate: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
+        print(f"vbi-simulate: interrupted; {out} not written", file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        tmp.unlink(missing_ok=True)
     if not args.quiet:
         print(summary(params, result, wall, out, startup))
     return 0
