@@ -464,6 +464,41 @@ def test_recover_intact_and_missing(tmp_path):
     shutil.rmtree(tmp_path / "b")
 
 
+
+#: vbi-bag recover with a signal sent to itself at the 5th message it writes
+RECOVER_INTERRUPTED = """
+import os, signal, sys
+from vbi_ros.bag.writer import BagWriter
+from vbi_ros.cli.bag import main
+sig, real, count = getattr(signal, sys.argv[1]), BagWriter.write, [0]
+def write(self, *args):
+    count[0] += 1
+    if count[0] == 5:
+        os.kill(os.getpid(), sig)
+    return real(self, *args)
+BagWriter.write = write
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_recover_interrupted_leaves_no_output(tmp_path, sig):
+    """Ctrl-C or SIGTERM in the middle of ``vbi-bag recover``: exit status 130, one line, no
+    traceback, and no half-written OUT_DIR (a recovery is kept only complete)."""
+    with bagmod.BagWriter(tmp_path / "a", compression="none") as w:
+        cid = w.add_topic("/t", "std_msgs/msg/Float64MultiArray")
+        for k in range(10):
+            w.write(cid, k, b"\x00\x01\x00\x00" + bytes(16))
+    out = tmp_path / "b"
+    r = subprocess.run([sys.executable, "-c", RECOVER_INTERRUPTED, sig, "recover", str(tmp_path / "a"), str(out)],
+                       capture_output=True, text=True, timeout=60, cwd=REPO,
+                       # a suite started in a shell's background inherits SIGINT ignored
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.strip() == f"vbi-bag: interrupted; {out} not written", r.stderr
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+
+
 # ------------------------------------------------------------------ damage no CRC covers
 def _foreign_mcap(path: Path, *, qos: str = "[]", stray_channel: bool = False, repeat_channels: bool = True):
     """A ros2-profile MCAP as other writers may leave it: no CRCs at all (the MCAP spec makes

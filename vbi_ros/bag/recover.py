@@ -21,7 +21,8 @@ def recover_bag(broken: Path | str, out_dir: Path | str, compression: str = "zst
     messages in log-time order
     (``metadata.yaml`` ``custom_data`` says ``recovered_from``).  Returns (closed writer,
     the damage found, "" if the file was intact).  Raises :class:`BagError` if nothing can
-    be rescued (no MCAP header).
+    be rescued (no MCAP header).  Interrupted (KeyboardInterrupt) or failed while writing,
+    it removes ``out_dir`` before re-raising: a recovery is kept only complete.
     """
     broken = Path(broken)
     if broken.is_dir():
@@ -36,20 +37,24 @@ def recover_bag(broken: Path | str, out_dir: Path | str, compression: str = "zst
         raise BagError(broken, scan.error)
     writer = BagWriter(out_dir, compression=compression, chunk_size=chunk_size, flush_period=0.0,
                        custom_data={"recovered_from": broken.name})
-    cids: dict[int, int] = {}
-    for cid, ch in scan.channels.items():
-        schema = scan.schemas.get(ch.schema_id)
-        if schema is None:
-            continue
-        try:
-            qos = topic_info(ch, schema).offered_qos_profiles
-        except ValueError:      # damaged QoS text: the messages matter more
-            qos = []
-        cids[cid] = writer.add_topic(
-            ch.topic, schema.name, qos, type_description_hash=ch.metadata.get(TYPE_HASH_METADATA_KEY, ""),
-            definition=schema.data.decode(errors="replace"), schema_encoding=schema.encoding or "ros2msg")
-    for m in sorted(scan.messages, key=lambda m: m.log_time):
-        if m.channel_id in cids:
-            writer.write(cids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
-    writer.close()
+    try:
+        cids: dict[int, int] = {}
+        for cid, ch in scan.channels.items():
+            schema = scan.schemas.get(ch.schema_id)
+            if schema is None:
+                continue
+            try:
+                qos = topic_info(ch, schema).offered_qos_profiles
+            except ValueError:      # damaged QoS text: the messages matter more
+                qos = []
+            cids[cid] = writer.add_topic(
+                ch.topic, schema.name, qos, type_description_hash=ch.metadata.get(TYPE_HASH_METADATA_KEY, ""),
+                definition=schema.data.decode(errors="replace"), schema_encoding=schema.encoding or "ros2msg")
+        for m in sorted(scan.messages, key=lambda m: m.log_time):
+            if m.channel_id in cids:
+                writer.write(cids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+        writer.close()
+    except BaseException:       # interrupted or failed (e.g. disk full): no partial copy
+        writer.discard()
+        raise
     return writer, scan.error

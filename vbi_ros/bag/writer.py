@@ -19,6 +19,7 @@ rescues it.
 from __future__ import annotations
 
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -184,6 +185,15 @@ class BagWriter:
         tmp = self.path / f"{METADATA_FILE}.tmp"
         tmp.write_text(self.metadata_yaml())
         os.replace(tmp, self.path / METADATA_FILE)
+
+    def discard(self) -> None:
+        """Close the file unfinished and remove the bag directory this writer made (a bag
+        that must not be kept, e.g. an interrupted recovery); nothing is left."""
+        if self.closed:
+            return
+        self.closed = True
+        self._sink.close()
+        shutil.rmtree(self.path, ignore_errors=True)
 
     def __enter__(self):
         return self

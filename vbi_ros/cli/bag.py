@@ -5,7 +5,8 @@
                                           file (e.g. a SIGKILLed recorder) into a new bag
     vbi-bag check BAG                     validate completely (exit 1 with the reason)
 
-Errors print ``vbi-bag: error: <file>: <reason>`` and exit 1 (usage errors 2).
+Errors print ``vbi-bag: error: <file>: <reason>`` and exit 1 (usage errors 2); Ctrl-C or
+SIGTERM exits 130 (an interrupted recovery leaves no OUT_DIR).
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ import argparse
 import sys
 
 from vbi_ros import bag as bagmod
+
+from . import INTERRUPTED, interrupt_on_sigterm
 
 
 def main(argv=None) -> int:
@@ -27,6 +30,7 @@ def main(argv=None) -> int:
     p.add_argument("out_dir")
     p.add_argument("--compression", choices=bagmod.COMPRESSIONS, default="zstd")
     a = ap.parse_args(argv)
+    interrupt_on_sigterm()
     try:
         if a.command == "info":
             print(bagmod.bag_info(a.bag))
@@ -43,6 +47,10 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"vbi-bag: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
+        print("vbi-bag: interrupted" + (f"; {a.out_dir} not written" if a.command == "recover" else ""),
+              file=sys.stderr)
+        return INTERRUPTED
     return 0
 
 

@@ -23,7 +23,9 @@ terminal.
 
 Exit status: 0 when the campaign ran; 2 for a bad configuration or usage (the message
 names the parameter, its value and the allowed range), an existing DIR/monitoring.db
-without ``--overwrite`` or a file there that is not a monitoring database; 1 otherwise.
+without ``--overwrite`` or a file there that is not a monitoring database; 130 after
+Ctrl-C or SIGTERM (the database keeps every pass finished by then, and the other outputs
+are not written); 1 otherwise.
 """
 from __future__ import annotations
 
@@ -41,6 +43,7 @@ from ..monitoring import LEVEL_NAMES, MONITOR_SCHEMA, Monitor, MonitoringStore, 
 from ..nodes.identifier_schema import IDENTIFIER_NODE_SCHEMA
 from ..params import ParameterError, load_parameter_file, node_section, safe_load
 from ..scenario import BRIDGE_SIM_SCHEMA, check_damage_request
+from . import INTERRUPTED, interrupt_on_sigterm
 
 PROG = "vbi-campaign"
 DATABASE = "monitoring.db"
@@ -128,6 +131,7 @@ def _results(specs, base, ident, noise, workers: int, scheduler: str | None):
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    interrupt_on_sigterm()
     out = Path(args.out)
     try:
         if args.passes < 1:
@@ -193,10 +197,12 @@ def main(argv: list[str] | None = None) -> int:
                    source=args.source, on_result=on_result)
             statuses = monitor.statuses()
             counts = store.counts()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
         bar.close()
-        print(f"{PROG}: interrupted after {len(rows)} passes; {db_path} holds them", file=sys.stderr)
-        return 1
+        with MonitoringStore(db_path, read_only=True) as kept:   # what was committed, not what was seen
+            count = kept.counts()["crossings"]
+        print(f"{PROG}: interrupted after {count} passes; {db_path} holds them", file=sys.stderr)
+        return INTERRUPTED
     bar.close()
     wall = time.monotonic() - start
     with open(out / "passes.csv", "w", newline="") as fh:
