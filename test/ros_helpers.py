@@ -11,6 +11,8 @@
 * :func:`stop_process` - SIGINT (or another signal), wait, assert exit code 0 and no
   Python traceback in stderr.
 * :func:`spin_until` - spin an executor until a predicate holds or a timeout expires.
+* :func:`processes_with` - the processes whose environment holds a marker (what a
+  test's process left running, children included).
 """
 from __future__ import annotations
 
@@ -189,6 +191,20 @@ class Recorder:
 def stamp_ns(stamp) -> int:
     """A builtin_interfaces/Time as integer nanoseconds."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def processes_with(marker: str) -> list[int]:
+    """The pids of the processes whose environment holds ``marker`` (Linux /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/environ", "rb") as f:
+                    if marker.encode() in f.read():
+                        found.append(int(entry))
+            except OSError:
+                pass
+    return found
 
 
 def wait_for_output(proc: Process, text: str, timeout: float, step: float = 0.05) -> bool:

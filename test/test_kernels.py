@@ -13,6 +13,7 @@ import pytest
 
 pytest.importorskip("numba")
 
+from ros_helpers import processes_with  # noqa: E402
 from vbi_ros import kernels  # noqa: E402
 
 #: the step of each bridge class the simulator chooses (vbi_ros.physics._fast._run)
@@ -38,20 +39,6 @@ def test_bad_jobs_is_refused(capsys):
         kernels.main(["--jobs", "0"])
     assert exc.value.code == 2
     assert "--jobs must be >= 1, got 0" in capsys.readouterr().err
-
-
-def processes_with(marker: str) -> list[int]:
-    """The pids of the processes whose environment holds ``marker`` (Linux /proc)."""
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/environ", "rb") as f:
-                    if marker.encode() in f.read():
-                        found.append(int(entry))
-            except OSError:
-                pass
-    return found
 
 
 @pytest.mark.parametrize("signum, group", [(signal.SIGINT, True), (signal.SIGTERM, False)],

@@ -12,7 +12,9 @@ Issue criteria, paper's vehicle (wheel_two_mass, ζ = 0.2) at 5 m/s:
 * at real-time factor 10 the identifier processes every sample (no drops, no gaps).
 """
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ros_helpers import ros_env
+from ros_helpers import UDP_ONLY, processes_with, ros_env, start_process, wait_exit, wait_for_output
 from vbi_ros.physics.beam import analytical_frequencies
 
 pytestmark = pytest.mark.ros
@@ -28,7 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 TRUE_F = analytical_frequencies(30.0, 27.5e9, 0.175, 1000.0, 5)
 
 
-def scan(tmp_path, sim_overrides, ident_overrides=None, timeout=120, extra=(), config="paper.yaml"):
+def scan_config(tmp_path, sim_overrides, ident_overrides=None, config="paper.yaml") -> Path:
+    """config/``config`` with bridge_sim's ``sim_overrides`` ("section.name": value) and
+    the identifier's ``ident_overrides``, written to tmp_path/scan.yaml."""
     doc = yaml.safe_load((ROOT / "config" / config).read_text())
     for key, value in sim_overrides.items():
         section, name = key.split(".", 1) if "." in key else (None, key)
@@ -38,6 +42,11 @@ def scan(tmp_path, sim_overrides, ident_overrides=None, timeout=120, extra=(), c
     doc["/**/identifier"]["ros__parameters"].update(ident_overrides or {})
     cfg = tmp_path / "scan.yaml"
     cfg.write_text(yaml.safe_dump(doc))
+    return cfg
+
+
+def scan(tmp_path, sim_overrides, ident_overrides=None, timeout=120, extra=(), config="paper.yaml"):
+    cfg = scan_config(tmp_path, sim_overrides, ident_overrides, config)
     out = tmp_path / "scan.json"
     res = subprocess.run([sys.executable, "-m", "vbi_ros.cli.scan", str(cfg), "--json", str(out),
                           "--timeout", str(timeout), *extra], env=ros_env(), capture_output=True, text=True,
@@ -181,3 +190,37 @@ def test_live_damage_switch_with_monitor(tmp_path):
     assert levels[10] == 2 and all(levels[c] >= 1 for c in range(first + 1, 11)), levels   # WARN, then ERROR
     shift = con.execute("SELECT shift FROM mode_status WHERE mode = ? AND crossing = 10", (mode1,)).fetchone()[0]
     assert shift == pytest.approx(drop, abs=0.005)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_scan_without_end_stopped_by_a_signal(tmp_path, sig):
+    """``--passes 0`` (crossings until stopped), recorded, and SIGINT or SIGTERM to vbi-scan
+    alone once the second crossing has ended: the nodes are stopped in order (none left
+    running), the crossings identified so far are printed, the bag is complete, exit status
+    130, no traceback."""
+    from vbi_ros import bag as bagmod
+
+    marker = f"VBI_SCAN_TEST={tmp_path.name}"
+    # UDP only: after a failure the nodes left running are SIGKILLed (ros_helpers.UDP_ONLY)
+    env = dict(ros_env(extra=UDP_ONLY), VBI_SCAN_TEST=tmp_path.name)
+    bag = tmp_path / "bag"
+    cfg = scan_config(tmp_path, {"simulation.real_time_factor": 3.0})
+    proc = start_process([sys.executable, "-m", "vbi_ros.cli.scan", str(cfg), "--passes", "0", "--record", str(bag)],
+                         env, tmp_path / "logs")
+    try:
+        assert wait_for_output(proc, "crossing 2 ended", 120.0), proc.output()[1][-3000:]
+        proc.popen.send_signal(sig)
+        code = wait_exit(proc, 60.0)
+    finally:
+        if proc.alive():
+            proc.popen.kill()
+        left = processes_with(marker)
+        for pid in left:        # with --passes 0 they would run until the suite ends
+            os.kill(pid, signal.SIGKILL)
+    out, err = proc.output()
+    assert left == [], "nodes left running"
+    assert code == 130, err[-3000:]
+    assert "Traceback" not in out + err, err[-3000:]
+    assert "vbi-scan: interrupted; stopping the nodes" in out and "scan interrupted in" in out, out
+    assert re.search(r"^ +3 +34\.4593 +34\.\d+", out, re.M), out       # mode 3 identified
+    assert bagmod.BagReader(bag).message_count > 1000

@@ -18,7 +18,10 @@ the database, each mode's level and shift).  ``--damage-at-pass K`` (with severa
 the simulator starts on the healthy bridge and, during pass K, gets CONFIG's damage zones
 (``bridge.damage.*``) as a run-time parameter change, which it applies from pass K+1: the
 live counterpart of ``vbi-campaign --damage-at``.
-Exit status: 0 when the scan completed, 1 otherwise (2 for a refused configuration).
+Ctrl-C or SIGTERM (e.g. to end ``--passes 0``, crossings until stopped) stops the nodes
+in order, prints what was identified so far and exits with status 130.
+Exit status: 0 when the scan completed, 1 otherwise (2 for a refused configuration, 130
+when interrupted).
 """
 from __future__ import annotations
 
@@ -27,9 +30,11 @@ import sys
 import time
 from pathlib import Path
 
+from ..nodes import launcher
 from ..nodes.pipeline import ScanResult, run_scan
 from ..params import ParameterError, load_parameter_file
 from ..scenario import BRIDGE_SIM_SCHEMA, DAMAGE_PARAMETERS, check_damage_request, damage_description
+from . import INTERRUPTED
 
 
 def match_table(true_f, found) -> list[tuple[int, float, float | None, float | None]]:
@@ -95,9 +100,11 @@ def main(argv: list[str] | None = None) -> int:
         zones = {name: list(params[name]) for name in DAMAGE_PARAMETERS}
         print(f"vbi-scan: passes 1-{args.damage_at_pass} on the healthy bridge, then {damage_description(params)}")
     start = time.monotonic()
+    stop = launcher.install()       # SIGINT and SIGTERM: stop the nodes, report, exit 130
     result = run_scan(args.config, record=args.record, foxglove=args.foxglove, timeout=args.timeout,
                       ros_args=ros_args, namespace=args.namespace, monitor=args.monitor, passes=args.passes,
-                      damage_at_pass=args.damage_at_pass, damage_zones=zones)
+                      damage_at_pass=args.damage_at_pass, damage_zones=zones,
+                      stopped=lambda: stop["signal"] is not None)
     wall = time.monotonic() - start
     if args.json:
         import dataclasses
@@ -108,6 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     if 2 in (codes.get("bridge_sim"), codes.get("identifier"), codes.get("monitor")):
         print("vbi-scan: a node refused its parameters (see its message above)", file=sys.stderr)
         return 2
+    if result.interrupted and not result.identified:
+        print(f"vbi-scan: interrupted after {wall:.1f} s, before a crossing was identified", file=sys.stderr)
+        return INTERRUPTED
     if not result.true_frequencies or not result.identified:
         print(f"vbi-scan: scan incomplete (exit codes {codes})", file=sys.stderr)
         return 1
@@ -129,7 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"monitor: {result.monitor_crossings} crossings in {args.monitor}")
         for line in result.monitor_statuses:
             print("  " + line)
-    print(f"scan finished in {wall:.1f} s wall" + (f"; bag: {args.record}" if args.record else ""))
+    print(f"scan {'interrupted' if result.interrupted else 'finished'} in {wall:.1f} s wall"
+          + (f"; bag: {args.record}" if args.record else ""))
+    if result.interrupted:
+        return INTERRUPTED
     return 0 if damage_ok and all(c == 0 for c in codes.values()) else 1
 
 

@@ -68,6 +68,8 @@ class ScanResult:
     healthy_frequencies: list[float] = field(default_factory=list)
     damage_set_in_pass: int | None = None
     damage_result: str | None = None
+    #: the run was cut short by ``stopped()`` (vbi-scan: SIGINT or SIGTERM)
+    interrupted: bool = False
 
 
 class PipelineListener:
@@ -82,10 +84,13 @@ class PipelineListener:
         ``self.extra``)."""
         import rclpy
         from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
         from std_msgs.msg import Float64MultiArray
 
         self.rclpy = rclpy
-        rclpy.init(args=None)
+        # no rclpy signal handlers: the caller decides what SIGINT and SIGTERM do (rclpy's
+        # would shut this context down and leave the scan's wait loops running)
+        rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("vbi_scan_listener", namespace=namespace)
         latched = latched_qos()
         self.truth: list[float] = []
@@ -251,11 +256,13 @@ def configured_passes(config: str) -> int:
 def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, timeout: float = 600.0,
              ros_args=(), namespace: str = "/", passes: int | None = None, real_time_factor: float | None = None,
              monitor: str | None = None, damage_at_pass: int | None = None, damage_zones: dict | None = None,
-             log=print) -> ScanResult:
+             log=print, stopped=lambda: False) -> ScanResult:
     """Start the scan's processes, wait for the result, stop them; the collected result.
 
     ``damage_at_pass`` K with ``damage_zones`` (``{"bridge.damage.start": [...], ...}``):
-    the simulator starts on the healthy bridge and gets the zones during pass K."""
+    the simulator starts on the healthy bridge and gets the zones during pass K.
+    ``stopped()`` true (looked at every 0.05-0.1 s): stop waiting, stop the processes and
+    return what was collected, with ``interrupted`` set."""
     cfg = str(Path(config).resolve())
     extra = list(ros_args)
     ns_args = [] if namespace in ("", "/") else ["-r", f"__ns:={namespace}"]
@@ -284,17 +291,22 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
                 topic = namespace.rstrip("/") + "/identification/crossing_frequencies"
                 end = time.monotonic() + 60.0
                 while (listener.node.count_subscribers(topic) < 2 and poll_child(procs["monitor"]) is None
-                       and time.monotonic() < end):
+                       and time.monotonic() < end and not stopped()):
                     time.sleep(0.05)
+            if stopped():
+                break
         deadline = time.monotonic() + timeout
-        sim = procs["bridge_sim"]
-        while poll_child(sim) is None and time.monotonic() < deadline:
+        sim = procs.get("bridge_sim")
+        while sim is not None and poll_child(sim) is None and time.monotonic() < deadline and not stopped():
             if any(poll_child(p) not in (None, 0) for n, p in procs.items() if n != "bridge_sim"):
                 break
             if monitor:
                 show_monitor()
             time.sleep(0.1)
-        if poll_child(sim) is None:
+        if stopped():
+            result.interrupted = True
+            log("vbi-scan: interrupted; stopping the nodes")
+        elif poll_child(sim) is None:
             log("vbi-scan: simulator did not finish in time; stopping")
         elif sim.returncode == 0:
             # the identifier closes a crossing when the wheel leaves the bridge or the
