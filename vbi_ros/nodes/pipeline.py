@@ -315,13 +315,16 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
             expected = passes if passes is not None else configured_passes(cfg)
             end = time.monotonic() + RESULT_WAIT
             while (len(listener.crossings) < expected and poll_child(procs["identifier"]) is None
-                   and time.monotonic() < end):
+                   and time.monotonic() < end and not stopped()):
                 time.sleep(0.05)
-            time.sleep(1.2)  # one more diagnostics period after the crossing
+            end = time.monotonic() + 1.2      # one more diagnostics period after the crossing
+            while time.monotonic() < end and not stopped():
+                time.sleep(0.05)
             end = time.monotonic() + RESULT_WAIT     # the monitor stores what the listener saw
             while (monitor and monitor_state(monitor)[0] < len(listener.crossings)
-                   and poll_child(procs["monitor"]) is None and time.monotonic() < end):
+                   and poll_child(procs["monitor"]) is None and time.monotonic() < end and not stopped()):
                 time.sleep(0.1)
+            result.interrupted = stopped()
             if monitor:
                 show_monitor()
         result.true_frequencies = list(listener.truth)
