@@ -235,6 +235,31 @@ def test_cli_interrupted_mid_run_writes_nothing(tmp_path, sig):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+
+def test_stops_quietly_reports_and_restores_the_sigterm_handler(capsys):
+    """The tools' ``main`` decorator: SIGTERM raises KeyboardInterrupt only while ``main``
+    runs (the previous handler comes back: tests call the tools in-process), and an
+    interruption that reaches ``main`` is one line and INTERRUPTED, not a traceback."""
+    import threading
+
+    from vbi_ros.cli import INTERRUPTED, stops_quietly
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signal handlers can only be set from the main thread")
+    before = signal.getsignal(signal.SIGTERM)
+    during = []
+
+    @stops_quietly("some-tool")
+    def main():
+        during.append(signal.getsignal(signal.SIGTERM))
+        raise KeyboardInterrupt
+
+    assert main() == INTERRUPTED
+    assert capsys.readouterr().err == "some-tool: interrupted\n"
+    assert during[0] not in (before, signal.SIG_DFL, signal.SIG_IGN)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def test_yaml_is_parsed_safely(tmp_path):
     path = tmp_path / "evil.yaml"
     path.write_text("bridge_sim:\n  ros__parameters:\n    road: {file: !!python/object/apply:os.system ['touch x']}\n")

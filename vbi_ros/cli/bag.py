@@ -15,9 +15,10 @@ import sys
 
 from vbi_ros import bag as bagmod
 
-from . import INTERRUPTED, interrupt_on_sigterm
+from . import INTERRUPTED, stops_quietly
 
 
+@stops_quietly("vbi-bag")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="vbi-bag", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -30,7 +31,6 @@ def main(argv=None) -> int:
     p.add_argument("out_dir")
     p.add_argument("--compression", choices=bagmod.COMPRESSIONS, default="zstd")
     a = ap.parse_args(argv)
-    interrupt_on_sigterm()
     try:
         if a.command == "info":
             print(bagmod.bag_info(a.bag))

@@ -43,7 +43,7 @@ from ..monitoring import LEVEL_NAMES, MONITOR_SCHEMA, Monitor, MonitoringStore, 
 from ..nodes.identifier_schema import IDENTIFIER_NODE_SCHEMA
 from ..params import ParameterError, load_parameter_file, node_section, safe_load
 from ..scenario import BRIDGE_SIM_SCHEMA, check_damage_request
-from . import INTERRUPTED, interrupt_on_sigterm
+from . import INTERRUPTED, stops_quietly
 
 PROG = "vbi-campaign"
 DATABASE = "monitoring.db"
@@ -129,9 +129,9 @@ def _results(specs, base, ident, noise, workers: int, scheduler: str | None):
             cluster.close()
 
 
+@stops_quietly(PROG)
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    interrupt_on_sigterm()
     out = Path(args.out)
     try:
         if args.passes < 1:

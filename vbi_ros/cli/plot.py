@@ -44,7 +44,7 @@ from pathlib import Path
 
 from ..plot.errors import PlotError
 from ..plot.figure import DPI, FIGSIZE_ROAD, FIGSIZE_SMOOTH, FORMATS
-from . import INTERRUPTED, interrupt_on_sigterm
+from . import stops_quietly
 
 __all__ = ["main", "PlotError", "DPI", "FIGSIZE_ROAD", "FIGSIZE_SMOOTH", "FORMATS"]
 
@@ -87,10 +87,10 @@ def _fail(text: str) -> int:
     return 1
 
 
+@stops_quietly(PROG)
 def main(argv: list[str] | None = None) -> int:
     """``vbi-plot``: decode, analyse, draw, save; returns the exit status (module doc)."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    interrupt_on_sigterm()
     if any(a == "--database" or a.startswith("--database=") for a in argv):
         return main_database(argv)
     args = _parser().parse_args(argv)
@@ -121,9 +121,6 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f"{exc.filename or out}: {exc.strerror or exc}")
-    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - never a traceback
         return _fail(f"{args.bag}: unexpected failure: {type(exc).__name__}: {exc}")
     print(f"{PROG}: wrote {out}")
@@ -155,9 +152,6 @@ def main_database(argv: list[str]) -> int:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f"{exc.filename or out}: {exc.strerror or exc}")
-    except KeyboardInterrupt:       # Ctrl-C or SIGTERM
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return INTERRUPTED
     print(f"{PROG}: wrote {out}")
     return 0
 

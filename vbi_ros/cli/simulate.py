@@ -46,7 +46,7 @@ from ..scenario import (
     check_memory,
     stepper_from_params,
 )
-from . import INTERRUPTED, interrupt_on_sigterm
+from . import INTERRUPTED, stops_quietly
 
 OUTPUT_FIELDS = ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
                  "axle_acc", "body_vel", "axle_vel", "contact_force", "bridge_mid_disp", "bridge_mid_acc")
@@ -104,17 +104,9 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+@stops_quietly("vbi-simulate")
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    interrupt_on_sigterm()
-    try:
-        return _run(args)
-    except KeyboardInterrupt:       # before or after the run (the run has its own message)
-        print("vbi-simulate: interrupted", file=sys.stderr)
-        return INTERRUPTED
-
-
-def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         out = out.with_suffix(out.suffix + ".npz") if out.suffix else out.with_suffix(".npz")
