@@ -13,6 +13,8 @@
 * :func:`spin_until` - spin an executor until a predicate holds or a timeout expires.
 * :func:`processes_with` - the processes whose environment holds a marker (what a
   test's process left running, children included).
+* :func:`default_sigint` / :func:`signal_when` - start a tool with SIGINT at its default
+  and signal it at a chosen moment (the interruption tests of the command-line tools).
 """
 from __future__ import annotations
 
@@ -205,6 +207,32 @@ def processes_with(marker: str) -> list[int]:
             except OSError:
                 pass
     return found
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child that must see SIGINT: a suite started in the background of
+    a non-interactive shell inherits it ignored, and so would every child."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def signal_when(args: Sequence[str], ready: Callable[[], bool], sig: int, *, delay: float = 0.0,
+                timeout: float = 120.0) -> tuple[int, str]:
+    """Start ``args`` (SIGINT at its default), wait until ``ready()`` (at most ``timeout``),
+    then ``delay`` s, send ``sig``; (exit status, stderr).  Killed on the way out if it is
+    still running."""
+    proc = subprocess.Popen(list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert ready(), proc.communicate()[1][-3000:]
+        time.sleep(delay)
+        proc.send_signal(sig)
+        return proc.wait(timeout=60), proc.communicate()[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
 
 
 def wait_for_output(proc: Process, text: str, timeout: float, step: float = 0.05) -> bool:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ros_helpers import default_sigint
 from vbi_ros import bag as bagmod
 from vbi_ros.ros_glue import has_message_type
 
@@ -492,8 +493,7 @@ def test_recover_interrupted_leaves_no_output(tmp_path, sig):
     out = tmp_path / "b"
     r = subprocess.run([sys.executable, "-c", RECOVER_INTERRUPTED, sig, "recover", str(tmp_path / "a"), str(out)],
                        capture_output=True, text=True, timeout=60, cwd=REPO,
-                       # a suite started in a shell's background inherits SIGINT ignored
-                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                       preexec_fn=default_sigint)
     assert r.returncode == 130, r.stderr
     assert r.stderr.strip() == f"vbi-bag: interrupted; {out} not written", r.stderr
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a"]

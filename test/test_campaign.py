@@ -8,7 +8,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -127,11 +126,8 @@ def test_campaign_on_dask(config, tmp_path):
 def test_campaign_interrupted_keeps_the_finished_passes(config, tmp_path, sig):
     """Ctrl-C or SIGTERM after the first pass is stored: exit status 130, one line naming
     the passes kept, no traceback, and a valid database holding exactly those passes."""
-    proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.cli.campaign", str(config), "--passes", "50",
-                             "--out", str(tmp_path), "--workers", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            # a suite started in a shell's background inherits SIGINT ignored
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    from ros_helpers import signal_when
+
     db = tmp_path / "monitoring.db"
 
     def stored() -> int:
@@ -141,17 +137,9 @@ def test_campaign_interrupted_keeps_the_finished_passes(config, tmp_path, sig):
         except sqlite3.Error:       # not created yet
             return 0
 
-    try:
-        deadline = time.monotonic() + 120.0
-        while stored() < 1 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert stored() >= 1, proc.communicate()[1]
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err
+    code, err = signal_when([sys.executable, "-m", "vbi_ros.cli.campaign", str(config), "--passes", "50",
+                             "--out", str(tmp_path), "--workers", "0"], lambda: stored() >= 1, sig)
+    assert code == 130, err
     assert "Traceback" not in err, err
     kept = int(re.search(r"vbi-campaign: interrupted after (\d+) passes; .*monitoring.db holds them", err).group(1))
     with MonitoringStore(db, read_only=True) as store:

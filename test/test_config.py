@@ -6,7 +6,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -212,25 +211,14 @@ def test_cli_bad_config_exits_nonzero_with_clear_message(tmp_path):
 def test_cli_interrupted_mid_run_writes_nothing(tmp_path, sig):
     """Ctrl-C or SIGTERM during the run (the slow banded path, ~10 s): exit status 130,
     one line, no traceback, neither OUT nor its temporary file left."""
+    from ros_helpers import signal_when
+
     out = tmp_path / "r.npz"
-    proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
+    partial = tmp_path / "r.npz.partial.npz"      # made just before the run
+    code, err = signal_when([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
                              "--out", str(out), "--quiet", "--set", "solver.method=banded"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            # a suite started in a shell's background inherits SIGINT ignored
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
-        partial = tmp_path / "r.npz.partial.npz"
-        deadline = time.monotonic() + 60.0
-        while not partial.exists() and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)          # the temporary file is made just before the run
-        assert partial.exists(), proc.communicate()[1]
-        time.sleep(0.5)
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err
+                            partial.exists, sig, delay=0.5)
+    assert code == 130, err
     assert "Traceback" not in err and err.strip().splitlines()[-1] == f"vbi-simulate: interrupted; {out} not written"
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 

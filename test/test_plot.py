@@ -8,7 +8,6 @@ give exit status 1 and one line naming the file, never a traceback."""
 from __future__ import annotations
 
 import json
-import signal
 import struct
 import subprocess
 import sys
@@ -21,6 +20,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("matplotlib")
 
+from ros_helpers import default_sigint  # noqa: E402
 from vbi_ros import bag as bagmod  # noqa: E402
 from vbi_ros.cli.plot import DPI, FIGSIZE_ROAD, FIGSIZE_SMOOTH  # noqa: E402
 
@@ -143,8 +143,7 @@ def test_plot_interrupted_writes_nothing(good_bag, tmp_path, sig, when):
     out = tmp_path / "fig.png"
     r = subprocess.run([sys.executable, "-c", INTERRUPT_AT, sig, when, str(good_bag), "--out", str(out)],
                        capture_output=True, text=True, timeout=60, cwd=REPO,
-                       # a suite started in a shell's background inherits SIGINT ignored
-                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                       preexec_fn=default_sigint)
     assert r.returncode == 130, r.stderr
     assert "Traceback" not in r.stderr and r.stderr.strip() == "vbi-plot: interrupted", r.stderr
     assert list(tmp_path.iterdir()) == []
