@@ -85,6 +85,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="start on the healthy bridge and switch CONFIG's bridge.damage.* zones on during pass K "
                          "(applied from pass K+1)")
     args = ap.parse_args(argv)
+    # from here on SIGINT and SIGTERM only set the launcher's flag: run_scan stops the nodes
+    # in order, the result so far is reported, and the exit status is 130
+    stop = launcher.install()
     if not Path(args.config).is_file():
         print(f"vbi-scan: no such parameter file: {args.config}", file=sys.stderr)
         return 2
@@ -100,7 +103,6 @@ def main(argv: list[str] | None = None) -> int:
         zones = {name: list(params[name]) for name in DAMAGE_PARAMETERS}
         print(f"vbi-scan: passes 1-{args.damage_at_pass} on the healthy bridge, then {damage_description(params)}")
     start = time.monotonic()
-    stop = launcher.install()       # SIGINT and SIGTERM: stop the nodes, report, exit 130
     result = run_scan(args.config, record=args.record, foxglove=args.foxglove, timeout=args.timeout,
                       ros_args=ros_args, namespace=args.namespace, monitor=args.monitor, passes=args.passes,
                       damage_at_pass=args.damage_at_pass, damage_zones=zones,
