@@ -159,9 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     # SIGINT and SIGTERM only set a flag, as for the nodes, which the loop looks at between
     # its steps (a KeyboardInterrupt raised inside Popen could leave a started case untracked)
-    from .nodes.launcher import install
+    from .cli import INTERRUPTED
+    from .nodes.launcher import install, stopped
 
-    stop = install()
+    install()
 
     def report(name: str, seconds: float, kernels: list[str]) -> None:
         print(f"  {name}: {seconds:5.1f} s", flush=True)
@@ -169,11 +170,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"vbi_ros kernels: compiling {len(KERNEL_CASES)} classes "
           f"(cache: {os.environ.get('NUMBA_CACHE_DIR') or '__pycache__ next to the source'})", flush=True)
     try:
-        compile_kernels(args.jobs, report, stopped=lambda: stop["signal"] is not None)
+        compile_kernels(args.jobs, report, stopped=stopped)
     except KeyboardInterrupt:
         print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
               file=sys.stderr, flush=True)
-        return 130
+        return INTERRUPTED
     print(f"vbi_ros kernels: ready in {time.perf_counter() - start:.1f} s", flush=True)
     return 0
 

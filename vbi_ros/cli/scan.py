@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     # from here on SIGINT and SIGTERM only set the launcher's flag: run_scan stops the nodes
     # in order, the result so far is reported, and the exit status is 130
-    stop = launcher.install()
+    launcher.install()
     if not Path(args.config).is_file():
         print(f"vbi-scan: no such parameter file: {args.config}", file=sys.stderr)
         return 2
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     result = run_scan(args.config, record=args.record, foxglove=args.foxglove, timeout=args.timeout,
                       ros_args=ros_args, namespace=args.namespace, monitor=args.monitor, passes=args.passes,
                       damage_at_pass=args.damage_at_pass, damage_zones=zones,
-                      stopped=lambda: stop["signal"] is not None)
+                      stopped=launcher.stopped)
     wall = time.monotonic() - start
     if args.json:
         import dataclasses

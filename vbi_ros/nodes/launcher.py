@@ -112,11 +112,16 @@ def install() -> dict:
     return STOP
 
 
+def stopped() -> bool:
+    """SIGINT or SIGTERM has arrived (after :func:`install`)."""
+    return STOP["signal"] is not None
+
+
 def running() -> bool:
     """No SIGINT/SIGTERM yet and the default context is still valid."""
     import rclpy
 
-    return STOP["signal"] is None and rclpy.ok()
+    return not stopped() and rclpy.ok()
 
 
 def spin_until_stopped(executor, timeout_sec: float = 0.1) -> None:
