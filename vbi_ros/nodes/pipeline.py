@@ -273,6 +273,12 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
     result = ScanResult()
     stored = 0
 
+    def wait_until(done, seconds: float, step: float) -> None:
+        """Until ``done()``, ``seconds`` have passed or ``stopped()``."""
+        end = time.monotonic() + seconds
+        while not done() and time.monotonic() < end and not stopped():
+            time.sleep(step)
+
     def show_monitor() -> None:
         nonlocal stored
         count, line = monitor_progress(monitor)
@@ -289,10 +295,8 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
                 executable(spec.executable) + spec.ros_arguments(cfg) + ns_args + extra)
             if spec.executable == "monitor":     # it must listen before the first crossing ends
                 topic = namespace.rstrip("/") + "/identification/crossing_frequencies"
-                end = time.monotonic() + 60.0
-                while (listener.node.count_subscribers(topic) < 2 and poll_child(procs["monitor"]) is None
-                       and time.monotonic() < end and not stopped()):
-                    time.sleep(0.05)
+                wait_until(lambda: (listener.node.count_subscribers(topic) >= 2
+                                    or poll_child(procs["monitor"]) is not None), 60.0, 0.05)
             if stopped():
                 break
         deadline = time.monotonic() + timeout
@@ -304,7 +308,6 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
                 show_monitor()
             time.sleep(0.1)
         if stopped():
-            result.interrupted = True
             log("vbi-scan: interrupted; stopping the nodes")
         elif poll_child(sim) is None:
             log("vbi-scan: simulator did not finish in time; stopping")
@@ -313,20 +316,14 @@ def run_scan(config: str, *, record: str | None = None, foxglove: bool = False, 
             # stream stops, and may still be working through the last pass's samples:
             # wait for the estimate of every pass (a loaded machine may take seconds)
             expected = passes if passes is not None else configured_passes(cfg)
-            end = time.monotonic() + RESULT_WAIT
-            while (len(listener.crossings) < expected and poll_child(procs["identifier"]) is None
-                   and time.monotonic() < end and not stopped()):
-                time.sleep(0.05)
-            end = time.monotonic() + 1.2      # one more diagnostics period after the crossing
-            while time.monotonic() < end and not stopped():
-                time.sleep(0.05)
-            end = time.monotonic() + RESULT_WAIT     # the monitor stores what the listener saw
-            while (monitor and monitor_state(monitor)[0] < len(listener.crossings)
-                   and poll_child(procs["monitor"]) is None and time.monotonic() < end and not stopped()):
-                time.sleep(0.1)
-            result.interrupted = stopped()
-            if monitor:
+            wait_until(lambda: len(listener.crossings) >= expected or poll_child(procs["identifier"]) is not None,
+                       RESULT_WAIT, 0.05)
+            wait_until(lambda: False, 1.2, 0.05)     # one more diagnostics period after the crossing
+            if monitor:                              # the monitor stores what the listener saw
+                wait_until(lambda: (monitor_state(monitor)[0] >= len(listener.crossings)
+                                    or poll_child(procs["monitor"]) is not None), RESULT_WAIT, 0.1)
                 show_monitor()
+        result.interrupted = stopped()
         result.true_frequencies = list(listener.truth)
         if switch is not None:
             result.healthy_frequencies = list(listener.truth_history[0]) if listener.truth_history else []
