@@ -480,8 +480,11 @@ class Iso8608Road(RoadProfile):
         orders 0..order (at least those of the Taylor tiles) at once, and remembered."""
         order = int(order)
         if order >= self._bounds.size:
-            orders = np.arange(max(order, _MAX_TILE_ORDER + 1) + 1, dtype=float)
-            self._bounds = np.sum(self.amplitudes * self._omega[None, :] ** orders[:, None], axis=1)
+            powers = np.empty((max(order, _MAX_TILE_ORDER + 1) + 1, self.harmonics))
+            powers[0] = 1.0
+            for k in range(1, powers.shape[0]):      # ω_i^k by products: pow is ~10x slower
+                np.multiply(powers[k - 1], self._omega, out=powers[k])
+            self._bounds = powers @ self.amplitudes
         return float(self._bounds[order])
 
     def derivatives_on_grid(self, x0: float, spacing: float, count: int,
