@@ -420,7 +420,8 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
     one maximum: the root of the decreasing F'(ξ) = r'(ξ) - d/sqrt(R² - d²), which goes
     from +inf at ξ = x_c - R to -inf at x_c + R.  Safeguarded Newton (bisection of the
     bracket when a step would leave it), started from the offsets of the previous
-    positions extrapolated (quadratically); r is the polynomial of the tile nearest each
+    positions extrapolated (quadratically; weights 3, −3, 1 where the positions are
+    equally spaced, as along a path); r is the polynomial of the tile nearest each
     iterate.  The error after a Newton step s is at most C·s², C = sup|F'''|/(2 inf|F''|),
     so the iteration stops after a step |s| <= ``converge`` (m; the caller derives it from
     its bound of C) or |s| <= NEWTON_STEP_TOL·R.  F at the final point comes from the
@@ -464,9 +465,13 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
             off1, off2, off3 = hoff[0, s], hoff[1, s], hoff[2, s]
             guess = 0.0
             if t >= 3 and x1 != x2 and x2 != x3 and x1 != x3:    # quadratic extrapolation
-                guess = (off1 * (ci - x2) * (ci - x3) / ((x1 - x2) * (x1 - x3))
-                         + off2 * (ci - x1) * (ci - x3) / ((x2 - x1) * (x2 - x3))
-                         + off3 * (ci - x1) * (ci - x2) / ((x3 - x1) * (x3 - x2)))
+                h = x1 - x2
+                if abs((ci - x1) - h) <= 1e-6 * abs(h) and abs((x2 - x3) - h) <= 1e-6 * abs(h):
+                    guess = 3.0 * (off1 - off2) + off3      # equally spaced: no divisions
+                else:
+                    guess = (off1 * (ci - x2) * (ci - x3) / ((x1 - x2) * (x1 - x3))
+                             + off2 * (ci - x1) * (ci - x3) / ((x2 - x1) * (x2 - x3))
+                             + off3 * (ci - x1) * (ci - x2) / ((x3 - x1) * (x3 - x2)))
             elif t >= 1:
                 guess = off1
             xs = ci + min(max(guess, -limit), limit)
@@ -502,8 +507,9 @@ def envelope_concave(coef, first, spacing, xc, radius, converge, contact, lift, 
             q0 = (p0[s] * delta[s] + c0[1, s]) * delta[s] + c0[0, s]
             q1 = p1[s] * delta[s] + c1[1, s]
             q2 = p2[s]
-            f1 = q1 - d / root
-            f2 = q2 - radius2 / (root2 * root)
+            inv_root = 1.0 / root
+            f1 = q1 - d * inv_root
+            f2 = q2 - radius2 * (inv_root * inv_root) * inv_root
             trial = xs - f1 / f2
             step = trial - xs
             if f2 < 0.0 and abs(step) <= tol:
