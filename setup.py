@@ -20,8 +20,9 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "bench"]),
-    # the accelerometers' anti-alias designs, kept so that a run need not import scipy.signal
-    package_data={PACKAGE + ".physics": ["anti_alias_designs.json"]},
+    # the accelerometers' anti-alias designs, kept so that a run need not import scipy.signal,
+    # and the prebuilt kernels when `python -m vbi_ros.kernels` has built them (this machine's)
+    package_data={PACKAGE + ".physics": ["anti_alias_designs.json", "prebuilt/_prebuilt_kernels_*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

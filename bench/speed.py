@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import statistics
 import subprocess
@@ -188,8 +189,8 @@ def whole_run_tables(base, quick: bool) -> None:
     res = subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(ROOT / "config/paper.yaml")],
                          capture_output=True, text=True, cwd=ROOT, check=True)
     t = json.loads(res.stdout.strip().splitlines()[-1])
-    print(f"{'imports (numpy, scipy, yaml; no numba yet)':>44} {1e3 * t['imports']:8.1f} ms")
-    print(f"{'first simulate() (numba import, start-up)':>44} {1e3 * t['first']:8.1f} ms "
+    print(f"{'imports (numpy, scipy, yaml; no numba)':>44} {1e3 * t['imports']:8.1f} ms")
+    print(f"{'first simulate() (kernels start-up)':>44} {1e3 * t['first']:8.1f} ms "
           f"(real-time factor {sim / t['first']:.0f})")
     print(f"{'second simulate() in that process':>44} {1e3 * t['second']:8.1f} ms "
           f"(real-time factor {sim / t['second']:.0f})")
@@ -197,9 +198,14 @@ def whole_run_tables(base, quick: bool) -> None:
 
 
 #: vbi-simulate as a user runs it: one process per run, the paper case with the default
-#: kernel, with ``solver.method=banded`` (the numpy/LAPACK reference path) and on the modal bridge
-COMMAND_CASES = {"fe, default": [], "fe, banded": ["--set", "solver.method=banded"],
-                 "modal 10": ["--set", "bridge.model=modal", "--set", "bridge.modes=10"]}
+#: kernel (the prebuilt module where ``python -m vbi_ros.kernels`` built one), the same with
+#: numba only (``VBI_ROS_PREBUILT=0``), with ``solver.method=banded`` (the numpy/LAPACK
+#: reference path) and on the modal bridge: (arguments, environment)
+_NUMBA_ONLY = {"VBI_ROS_PREBUILT": "0"}
+_MODAL = ["--set", "bridge.model=modal", "--set", "bridge.modes=10"]
+COMMAND_CASES = {"fe, default": ([], {}), "fe, numba only": ([], _NUMBA_ONLY),
+                 "fe, banded": (["--set", "solver.method=banded"], {}),
+                 "modal 10": (_MODAL, {}), "modal, numba": (_MODAL, _NUMBA_ONLY)}
 _REPORTED = re.compile(r"over ([0-9.]+) s simulated in ([0-9.]+) s wall \(([0-9.]+)× real time"
                        r"(?:; ([0-9.]+) s of it)?")
 
@@ -210,30 +216,36 @@ def command_runs(quick: bool) -> None:
     own line (its wall time, the numba start-up part of it, real-time factor)."""
     import tempfile
 
+    from vbi_ros.physics import _prebuilt
+
     print()
-    print("vbi-simulate as a command (a fresh process per run, cases alternated; medians)")
+    print("vbi-simulate as a command (a fresh process per run, cases alternated; medians; prebuilt module: "
+          + ("yes" if _prebuilt.module_path().exists() else "none, run python -m vbi_ros.kernels") + ")")
     rows = {name: [] for name in COMMAND_CASES}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(3 if quick else 5):
-            for name, extra in COMMAND_CASES.items():
+            for name, (extra, env) in COMMAND_CASES.items():
                 t0 = time.perf_counter()
                 res = subprocess.run([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
                                       "--out", f"{tmp}/run.npz", "--overwrite", *extra],
-                                     capture_output=True, text=True, cwd=ROOT, check=True)
+                                     capture_output=True, text=True, cwd=ROOT, check=True,
+                                     env=dict(os.environ, **env))
                 process = time.perf_counter() - t0
                 sim, wall, _, startup = _REPORTED.search(res.stdout).groups()
                 rows[name].append((process, float(wall), float(startup or 0.0), float(sim)))
-    print(f"{'case':>12} {'process s':>10} {'run s':>8} {'start-up s':>11} {'RTF run':>8} "
+    print(f"{'case':>15} {'process s':>10} {'run s':>8} {'start-up s':>11} {'RTF run':>8} "
           f"{'RTF w/o start-up':>17} {'RTF process':>12}")
     med = {}
     for name, runs in rows.items():
         process, wall, startup, sim = (statistics.median(r[i] for r in runs) for i in range(4))
         med[name] = (process, wall, wall - startup)
-        print(f"{name:>12} {process:10.3f} {wall:8.3f} {startup:11.3f} {sim / wall:8.1f} "
+        print(f"{name:>15} {process:10.3f} {wall:8.3f} {startup:11.3f} {sim / wall:8.1f} "
               f"{sim / (wall - startup):17.1f} {sim / process:12.1f}")
-    fast, banded = med["fe, default"], med["fe, banded"]
-    print("banded / default time ratio: process "
-          f"{banded[0] / fast[0]:.1f}, run {banded[1] / fast[1]:.1f}, run without start-up {banded[2] / fast[2]:.1f}")
+    banded = med["fe, banded"]
+    for name in ("fe, default", "fe, numba only"):
+        fast = med[name]
+        print(f"banded / {name.split(', ')[1]} time ratio: process {banded[0] / fast[0]:.1f}, "
+              f"run {banded[1] / fast[1]:.1f}, run without start-up {banded[2] / fast[2]:.1f}")
 
 
 def marginal_cost(cases, quick: bool) -> None:

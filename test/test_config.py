@@ -262,14 +262,19 @@ def test_cli_writes_the_specified_arrays(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "bridge frequencies" in res.stdout and "wall" in res.stdout
     r = np.load(out)
-    # a fresh process: the wall time line reports numba's one-time start-up as part of it
-    timing = re.search(r"over ([0-9.]+) s simulated in ([0-9.]+) s wall \(([0-9.]+)× real time; ([0-9.]+) s of it "
-                       r"the process's one-time numba start-up, ([0-9]+)× without\)", res.stdout)
+    # a fresh process: the wall time line reports the compiled kernels' one-time start-up
+    # as part of it (numba's; a prebuilt module's load is too short to be reported)
+    timing = re.search(r"over ([0-9.]+) s simulated in ([0-9.]+) s wall \(([0-9.]+)× real time(; ([0-9.]+) s of it "
+                       r"the process's one-time compiler start-up, ([0-9]+)× without)?\)", res.stdout)
     assert timing, res.stdout
-    sim, wall, rtf, startup, without = map(float, timing.groups())
-    assert sim == pytest.approx(r["t"][-1], abs=1e-3) and 0.0 < startup < wall
-    assert rtf == pytest.approx(sim / wall, rel=0.01, abs=0.06)
-    assert without == pytest.approx(sim / (wall - startup), rel=0.02, abs=0.6)
+    sim, wall, rtf = map(float, timing.groups()[:3])
+    assert sim == pytest.approx(r["t"][-1], abs=1e-3)
+    # wall is printed to 1 ms: a run of ~0.1 s (prebuilt kernels) carries up to 0.5 % from that
+    assert rtf == pytest.approx(sim / wall, rel=0.01 + 0.0005 / wall, abs=0.06)
+    if timing.group(4) is not None:
+        startup, without = float(timing.group(5)), float(timing.group(6))
+        assert 0.0 < startup < wall
+        assert without == pytest.approx(sim / (wall - startup), rel=0.02, abs=0.6)
     n = int(np.floor(30.0 / 10.0 / 1e-3 + 1e-9)) + 1
     for name in ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
                  "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc"):

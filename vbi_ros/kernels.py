@@ -11,6 +11,13 @@ each class in :data:`KERNEL_CASES`, each in its own process, so that the compile
 the machine's cores and a later run (a test suite, a fielded install's first crossing)
 finds every kernel in the cache.  With a warm cache it takes a few seconds.
 
+Then it builds the *prebuilt module* (:mod:`vbi_ros.physics._prebuilt`, ``numba.pycc``;
+``--no-prebuilt`` skips it): the same compiled code as an extension module that a run
+loads in a few ms without importing numba at all, for the argument types the cases
+called the kernels with (15-20 s once numba's cache is warm; a run with other types, or
+after a kernel source changed, uses numba as before).  A fresh ``vbi-simulate`` of the
+paper case then takes about half the time (docs/performance.md).
+
 The cases compile: the finite element step with the anti-alias filter and the ISO 8608
 road kernels (harmonic sums, the concave envelope, and on a rough road the envelope
 search: Taylor tiles, lattice candidates, Newton refinement), the modal step on sine
@@ -47,7 +54,7 @@ CASE_DURATION = 0.05
 #: passes only add the road kernels they need (no kernel is compiled by two cases)
 KERNEL_CASES: dict[str, tuple[dict[str, Any], ...]] = {
     "finite elements (ISO 8608 roads A and H: concave envelope, envelope search)": (
-        {"road.profile": "iso8608", "road.iso_class": "A"},
+        {"road.profile": "iso8608", "road.iso_class": "A", "solver.substeps": 4},   # the paper's: anti-alias filter
         {"road.profile": "iso8608", "road.iso_class": "H", "imu.sampling": "point"},
     ),
     "modal, sine modes": ({"bridge.model": "modal", "road.profile": "smooth"},),
@@ -73,8 +80,10 @@ def compiled_kernels() -> list[str]:
 
 def _run_case(passes: tuple[dict[str, Any], ...]) -> tuple[float, list[str]]:
     """The short passes of a case in this process: (wall s, compiled kernels)."""
+    from .physics._compile import use_compiler
     from .scenario import BRIDGE_SIM_SCHEMA, stepper_from_params
 
+    use_compiler()      # numba's cache is what a case fills, even where a prebuilt module exists
     start = time.perf_counter()
     for overrides in passes:
         params = BRIDGE_SIM_SCHEMA.resolve(dict(overrides, **{"simulation.duration": CASE_DURATION}))
@@ -86,6 +95,13 @@ def _run_case(passes: tuple[dict[str, Any], ...]) -> tuple[float, list[str]]:
 POLL_PERIOD = 0.05
 
 
+def run_all_cases() -> None:
+    """Every pass of every case of :data:`KERNEL_CASES` in this process (what the prebuilt
+    build needs: each entry point called with the argument types to export)."""
+    for passes in KERNEL_CASES.values():
+        _run_case(passes)
+
+
 def compile_kernels(jobs: int | None = None,
                     report: Callable[[str, float, list[str]], None] | None = None,
                     stopped: Callable[[], bool] = lambda: False) -> dict[str, list[str]]:
@@ -95,8 +111,29 @@ def compile_kernels(jobs: int | None = None,
     per case.  A case that fails raises RuntimeError with the end of its stderr.  Once
     ``stopped()`` is true (looked at every :data:`POLL_PERIOD`), or on any exception, the
     cases still running are killed; a stop then raises KeyboardInterrupt."""
-    jobs = len(KERNEL_CASES) if jobs is None else max(1, int(jobs))
-    pending = list(KERNEL_CASES)
+    workers = {name: ["--case", name] for name in KERNEL_CASES}
+    done = _run_workers(workers, len(KERNEL_CASES) if jobs is None else max(1, int(jobs)), report, stopped)
+    return {name: done[name] for name in KERNEL_CASES}
+
+
+#: the name under which :func:`build_prebuilt` reports
+PREBUILT = "prebuilt module (numba.pycc: no numba start-up in a run)"
+
+
+def build_prebuilt(report: Callable[[str, float, list[str]], None] | None = None,
+                   stopped: Callable[[], bool] = lambda: False) -> list[str]:
+    """Build the prebuilt kernels (:mod:`vbi_ros.physics._prebuilt`) in a process of its
+    own, after :func:`compile_kernels` (it calls the cached kernels to learn their
+    argument types); returns [the module's path].  Stops as :func:`compile_kernels`."""
+    return _run_workers({PREBUILT: ["--prebuilt"]}, 1, report, stopped)[PREBUILT]
+
+
+def _run_workers(workers: dict[str, list[str]], jobs: int,
+                 report: Callable[[str, float, list[str]], None] | None,
+                 stopped: Callable[[], bool]) -> dict[str, list[str]]:
+    """``python -m vbi_ros.kernels ARGS`` for each worker, ``jobs`` at a time, each in a
+    session of its own; its last stdout line is JSON {"seconds", "kernels"}."""
+    pending = list(workers)
     running: dict[str, tuple[subprocess.Popen, Any, Any]] = {}
     done: dict[str, list[str]] = {}
     # the cases import the same vbi_ros as this process (a source tree or an egg-link is put
@@ -113,7 +150,7 @@ def compile_kernels(jobs: int | None = None,
             while pending and len(running) < jobs:
                 name = pending.pop(0)
                 out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
-                proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels", "--case", name],
+                proc = subprocess.Popen([sys.executable, "-m", "vbi_ros.kernels", *workers[name]],
                                         stdout=out, stderr=err, text=True, env=env, start_new_session=True)
                 running[name] = (proc, out, err)
             finished = [name for name, (proc, _, _) in running.items() if proc.poll() is not None]
@@ -141,7 +178,7 @@ def compile_kernels(jobs: int | None = None,
             proc.wait()
             out.close()
             err.close()
-    return {name: done[name] for name in KERNEL_CASES}
+    return done
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -149,10 +186,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=None,
                     help=f"processes at a time (default: one per case, {len(KERNEL_CASES)})")
     ap.add_argument("--case", choices=list(KERNEL_CASES), help=argparse.SUPPRESS)   # a worker's job
+    ap.add_argument("--prebuilt", action="store_true", help=argparse.SUPPRESS)       # the build's job
+    ap.add_argument("--no-prebuilt", action="store_true",
+                    help="numba's cache only: do not build the prebuilt module (1-3 min)")
     args = ap.parse_args(argv)
     if args.case is not None:
         seconds, kernels = _run_case(KERNEL_CASES[args.case])
         print(json.dumps({"seconds": seconds, "kernels": kernels}), flush=True)
+        return 0
+    if args.prebuilt:
+        from .physics import _prebuilt
+
+        begin = time.perf_counter()
+        path = _prebuilt.build()
+        print(json.dumps({"seconds": time.perf_counter() - begin, "kernels": [str(path)]}), flush=True)
         return 0
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -171,6 +218,13 @@ def main(argv: list[str] | None = None) -> int:
           f"(cache: {os.environ.get('NUMBA_CACHE_DIR') or '__pycache__ next to the source'})", flush=True)
     try:
         compile_kernels(args.jobs, report, stopped=stopped)
+        if not args.no_prebuilt:
+            from .physics import _prebuilt
+
+            if _prebuilt.module_path().exists():
+                print(f"  {PREBUILT}: up to date", flush=True)
+            else:
+                build_prebuilt(report, stopped=stopped)
     except KeyboardInterrupt:
         print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
               file=sys.stderr, flush=True)

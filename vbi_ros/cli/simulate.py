@@ -155,9 +155,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def compiler_startup() -> float:
-    """Seconds spent bringing up the compiled kernels' compiler: ``import numba`` and its
-    CPU target, once per process (~0 afterwards).  Part of a run's wall time, reported
-    apart because a longer run does not pay it again (docs/performance.md)."""
+    """Seconds spent bringing up the compiled kernels, once per process (~0 afterwards):
+    loading the prebuilt module, or ``import numba`` and its CPU target without one.  Part
+    of a run's wall time, reported apart because a longer run does not pay it again
+    (docs/performance.md)."""
     start = time.perf_counter()
     from ..physics._fast import start_compiler
 
@@ -204,7 +205,7 @@ def summary(params: dict, r: dict[str, np.ndarray], wall: float, out: Path, star
     lines += [
         f"{r['t'].size} samples over {sim_time:.3f} s simulated in {wall:.3f} s wall "
         f"({sim_time / wall if wall > 0 else float('inf'):.1f}× real time"
-        + (f"; {startup:.3f} s of it the process's one-time numba start-up, {sim_time / (wall - startup):.0f}× "
+        + (f"; {startup:.3f} s of it the process's one-time compiler start-up, {sim_time / (wall - startup):.0f}× "
            "without" if startup > 0.01 and wall > startup else "") + ")",
         f"wrote {out}",
     ]

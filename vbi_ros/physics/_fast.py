@@ -39,13 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-try:  # pragma: no cover - exercised by fast_available()
-    import numba
-
-    _HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    _HAVE_NUMBA = False
+from ._compile import compiler_available, inline, njit, njit_contract, use_compiler
 
 __all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
            "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
@@ -140,47 +134,34 @@ class StepperTables(NamedTuple):
 
 
 def fast_available() -> bool:
-    """True if numba is importable (the compiled kernel can be used)."""
-    return _HAVE_NUMBA
+    """True if the compiled kernel can be used (numba is installed; :mod:`._compile`)."""
+    return compiler_available()
 
 
 def start_compiler() -> None:
-    """Bring up numba's CPU target (its typing and lowering registries), the one-time
-    set-up that the first compiled call of a process does otherwise (0.1-0.3 s here, on
-    top of the 0.2-0.4 s ``import numba`` this module costs; nothing after the first call
-    or without numba).  Lets a caller time it apart from the run."""
-    if not _HAVE_NUMBA:  # pragma: no cover
+    """The one-time set-up of the compiled kernels that the first call of a process does
+    otherwise, so that a caller can time it apart from the run: loading the prebuilt
+    module where there is one for these sources (:mod:`._prebuilt`, a few ms), else
+    bringing up numba and its CPU target (its typing and lowering registries; 0.5-1 s
+    here with ``import numba``).  Nothing after the first call or without numba."""
+    from . import _prebuilt
+
+    if not compiler_available() or _prebuilt.loaded():
         return
+    numba = use_compiler()
     try:        # numba's own API for it (stable since 0.4x); without it the first call does it
         from numba.core.registry import cpu_target
 
         cpu_target.target_context.refresh()
     except (ImportError, AttributeError):  # pragma: no cover
         pass
+    del numba
 
 
-def _njit(fn):
-    """``numba.njit(cache=True)`` if numba is available, else the plain Python function."""
-    if _HAVE_NUMBA:
-        return numba.njit(cache=True)(fn)
-    return fn  # pragma: no cover
-
-
-def _njit_contract(fn):
-    """:func:`_njit` with floating-point contraction: a*b + c may become one fused
-    multiply-add (one rounding instead of two; no reassociation)."""
-    if _HAVE_NUMBA:
-        return numba.njit(cache=True, fastmath={"contract"})(fn)
-    return fn  # pragma: no cover
-
-
-def _inline(fn):
-    """``numba.njit(inline="always")``: inlined into its caller at the numba IR level, so
-    that a literal half-bandwidth passed by the caller becomes a compile-time constant
-    and the band loops unroll (a run-time bandwidth made the FE step 2x slower)."""
-    if _HAVE_NUMBA:
-        return numba.njit(inline="always")(fn)
-    return fn  # pragma: no cover
+#: the decorators of the kernels (:mod:`._compile`; the road and shape modules use them too)
+_njit = njit
+_njit_contract = njit_contract
+_inline = inline
 
 # ------------------------------------------------------------------ the sine modes
 # sin(iθ), cos(iθ) for i = 1 … count: the phasor e^{iθ} raised by rotation,
