@@ -150,3 +150,22 @@ def test_importing_the_kernels_brings_up_no_compiler():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["False", "False"]
     assert _compile.compiler_available()
+
+
+def test_a_paper_run_imports_neither_numba_nor_scipy(prebuilt_module):
+    """The paper case on the FE and the modal bridge needs neither (physics/linalg.py for
+    the factorisations and frequencies): their 0.6-1 s and 0.2-0.3 s are the start-up saved."""
+    root = ROOT
+    code = """
+import sys
+from vbi_ros.cli.simulate import simulate
+from vbi_ros.params import load_parameter_file
+from vbi_ros.scenario import BRIDGE_SIM_SCHEMA
+for sets in ([], ["bridge.model=modal", "bridge.modes=10"]):
+    simulate(load_parameter_file(sys.argv[1], BRIDGE_SIM_SCHEMA, ["simulation.duration=0.2"] + sets))
+print(sorted({m.split(".")[0] for m in sys.modules} & {"numba", "scipy", "llvmlite"}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code, str(root / "config/paper.yaml")], capture_output=True,
+                          text=True, cwd=root, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip().splitlines()[-1] == "[]"

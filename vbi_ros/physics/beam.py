@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
-import scipy.sparse.linalg
 
 from .bridge import DamageZone, check_damage_zones, rigidity_segments
+from .linalg import DENSE_LIMIT, eigvalsh_generalized, symmetric_from_banded
+
+if TYPE_CHECKING:  # pragma: no cover
+    import scipy.sparse
 
 __all__ = ["Bridge", "hermite_shape_functions", "analytical_frequencies", "BANDWIDTH", "rayleigh_coefficients",
            "automatic_elements", "passing_frequency", "ELEMENTS_PER_MODE", "MAX_ELEMENTS", "ACCURATE_ELEMENTS"]
@@ -169,6 +171,8 @@ def _assemble_upper_banded(elements: np.ndarray, dofs: np.ndarray, n: int) -> np
 
 def _from_upper_banded(ab: np.ndarray) -> scipy.sparse.csr_matrix:
     """The symmetric sparse matrix of upper banded storage ab[u + i - j, j] = A[i, j]."""
+    import scipy.sparse  # here: a run of the fast path needs no scipy (physics/linalg.py)
+
     u = ab.shape[0] - 1
     n = ab.shape[1]
     offsets = list(range(min(u, n - 1) + 1))      # a one-element beam has fewer diagonals
@@ -290,16 +294,18 @@ class Bridge:
     def frequencies(self, modes: int = 5) -> np.ndarray:
         """First ``modes`` undamped natural frequencies of the FE model, Hz ascending.
 
-        Solves K φ = ω² M φ (scipy: dense ``eigh`` for small models, shift-invert
-        ``eigsh`` about 0 for large ones).
+        Solves K φ = ω² M φ (dense for small models, :func:`.linalg.eigvalsh_generalized`;
+        scipy's shift-invert ``eigsh`` about 0 for large ones).
         """
         modes = min(int(modes), self.n_dof)
         if self._omega is None or self._omega.size < modes:
             k = min(max(modes, 10), self.n_dof)
-            if self.n_dof <= 600:
-                w2 = scipy.linalg.eigh(self.stiffness.toarray(), self.mass.toarray(),
-                                       eigvals_only=True, subset_by_index=[0, k - 1])
+            if self.n_dof <= DENSE_LIMIT:
+                w2 = eigvalsh_generalized(symmetric_from_banded(self.stiffness_banded),
+                                          symmetric_from_banded(self.mass_banded), k)
             else:
+                import scipy.sparse.linalg
+
                 w2 = scipy.sparse.linalg.eigsh(self.stiffness.tocsc(), k=k, M=self.mass.tocsc(),
                                                sigma=0.0, which="LM", return_eigenvectors=False)
             self._omega = np.sqrt(np.sort(np.abs(w2)))

@@ -16,10 +16,12 @@ docs/conventions.md ("Damage zones").
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Protocol, Sequence
+from typing import TYPE_CHECKING, Iterable, Protocol, Sequence
 
 import numpy as np
-import scipy.sparse
+
+if TYPE_CHECKING:  # pragma: no cover
+    import scipy.sparse
 
 __all__ = ["BridgeModel", "DamageZone", "MAX_STIFFNESS_LOSS", "check_damage_zones", "rigidity_segments",
            "damage_zones", "BRIDGE_MODELS"]

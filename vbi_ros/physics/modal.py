@@ -30,12 +30,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
 
 from .bridge import DamageZone, check_damage_zones, rigidity_segments
+
+if TYPE_CHECKING:  # pragma: no cover
+    import scipy.sparse
 
 __all__ = ["ModalBridge", "BASIS_PER_MODE", "MIN_BASIS", "MAX_MODES"]
 
@@ -150,6 +152,8 @@ class ModalBridge:
             psi, _, d2 = self._basis(x)
             mm += self.mass_per_length * (psi * w[:, None]).T @ psi
             kk += ei * f * (d2 * w[:, None]).T @ d2
+        import scipy.linalg  # here: the undamaged bridge needs no scipy (physics/linalg.py)
+
         w2, v = scipy.linalg.eigh(kk, mm, subset_by_index=[0, self.modes - 1])
         # eigh gives Vᵀ M V = I; scale to m̄ ∫ φ² = m̄L/2 and make φ'(0) = Σ V_i ψ_i'(0) > 0
         v *= math.sqrt(self.modal_mass)
@@ -161,16 +165,22 @@ class ModalBridge:
     @property
     def mass(self) -> scipy.sparse.csr_matrix:
         """Modal mass matrix diag(m̄L/2) (kg; the dense reference path's, built when asked)."""
+        import scipy.sparse
+
         return scipy.sparse.diags(self.mass_banded[0]).tocsr()
 
     @property
     def stiffness(self) -> scipy.sparse.csr_matrix:
         """Modal stiffness matrix diag((m̄L/2)ω_n²) (N/m)."""
+        import scipy.sparse
+
         return scipy.sparse.diags(self.stiffness_banded[0]).tocsr()
 
     @property
     def damping(self) -> scipy.sparse.csr_matrix:
         """Modal damping matrix diag((m̄L/2)·2ζω_n) (N·s/m)."""
+        import scipy.sparse
+
         return scipy.sparse.diags(self.damping_banded[0]).tocsr()
 
     def frequencies(self, modes: int = 5) -> np.ndarray:

@@ -67,8 +67,8 @@ from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
-import scipy.linalg
-from scipy.linalg import blas, lapack
+
+from .linalg import cho_solve_banded, cholesky_banded
 
 if TYPE_CHECKING:  # pragma: no cover
     from .bridge import BridgeModel
@@ -196,7 +196,14 @@ def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
     """The block-diagonal matrix of 2-D ``blocks`` (float64; the block itself when one)."""
     if len(blocks) == 1:
         return np.array(blocks[0], dtype=float, ndmin=2)
-    return scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
+    blocks = [np.array(b, dtype=float, ndmin=2) for b in blocks]
+    out = np.zeros((sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)))
+    i = j = 0
+    for b in blocks:
+        out[i:i + b.shape[0], j:j + b.shape[1]] = b
+        i += b.shape[0]
+        j += b.shape[1]
+    return out
 
 
 class VbiStepper:
@@ -275,12 +282,14 @@ class VbiStepper:
         keff = bridge.stiffness_banded * (1.0 + self.a1 * beta_k) + bridge.mass_banded * (self.a0 + self.a1 * a_m)
         if self._has_damping:
             keff = keff + bridge.damping_banded * self.a1
-        self._keff_chol, info = lapack.dpbtrf(keff)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"effective bridge matrix not positive definite (info={info})")
-        self._mass_chol, info = lapack.dpbtrf(bridge.mass_banded)
-        if info != 0:
-            raise np.linalg.LinAlgError("bridge mass matrix not positive definite")
+        try:
+            self._keff_chol = cholesky_banded(keff)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(f"effective bridge matrix not positive definite ({exc})") from None
+        try:
+            self._mass_chol = cholesky_banded(bridge.mass_banded)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(f"bridge mass matrix not positive definite ({exc})") from None
         self._mid = bridge.interpolation(0.5 * bridge.length)
         self._vehicle_tables()
         self._sensor_filter_design()
@@ -489,7 +498,7 @@ class VbiStepper:
             rhs = np.zeros((n + 1, act.size))
             for col in range(act.size):
                 np.add.at(rhs[:, col], dofs[col], p[col])
-            w, info = lapack.dpbtrs(self._mass_chol, rhs[:n])
+            w = cho_solve_banded(self._mass_chol, rhs[:n])
             w = np.vstack([w, np.zeros((1, act.size))])
             y = -(w @ f0)
             g = psi_m[act, None] * N                           # rows of Gᵀ on the contact DOFs
@@ -538,6 +547,8 @@ class VbiStepper:
     # ------------------------------------------------------------ stepping
     def _step(self) -> None:
         """One internal Newmark step k -> k+1 (banded + Woodbury; :mod:`._fast` docstring)."""
+        from scipy.linalg import blas, lapack  # the reference path: scipy's BLAS and LAPACK
+
         a0, a1, a2, a3, a4, a5 = self.a0, self.a1, self.a2, self.a3, self.a4, self.a5
         u, vel, acc = self.u, self.vel, self.acc
         abar = a0 * u + a2 * vel + a3 * acc

@@ -108,9 +108,9 @@ class VehicleDynamics:
     def frequencies(self) -> np.ndarray:
         """Undamped natural frequencies (Hz, ascending) of the vehicle on a rigid road
         (every u = 0): bounce and pitch of the body, hop of its tyred axles."""
-        import scipy.linalg
+        from .linalg import eigvalsh_generalized
 
-        return np.sqrt(np.abs(scipy.linalg.eigh(self.stiffness, self.mass, eigvals_only=True))) / (2 * math.pi)
+        return np.sqrt(np.abs(eigvalsh_generalized(self.stiffness, self.mass))) / (2 * math.pi)
 
     @property
     def n_contacts(self) -> int:

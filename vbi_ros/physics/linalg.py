@@ -1,0 +1,81 @@
+"""Symmetric positive definite matrices of the bridge models: banded Cholesky factor,
+its solve, and the generalized eigenvalues K φ = λ M φ (plain numpy for small models).
+
+Banded matrices are in LAPACK *upper* storage, ``ab[u + i - j, j] = A[i, j]`` for
+j - u <= i <= j, shape (u + 1, n) (``BridgeModel.mass_banded`` and the like).
+
+Up to :data:`DENSE_LIMIT` rows the work is done on the dense matrix with numpy's LAPACK
+(``numpy.linalg.cholesky``, ``solve``, ``eigvalsh``): for the few hundred DOFs of a
+typical bridge that takes well under a millisecond, and a run with the prebuilt kernels
+(:mod:`._prebuilt`), which needs nothing else from scipy, does not pay the 0.2-0.3 s of
+importing ``scipy.linalg``.  Larger matrices go to scipy's banded LAPACK (``dpbtrf``,
+``dpbtrs``), imported then.  Both give the factor and the solutions to rounding (the
+Cholesky factor of a banded matrix has the same band; its entries outside it are exact
+zeros in either).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["DENSE_LIMIT", "symmetric_from_banded", "cholesky_banded", "cho_solve_banded", "eigvalsh_generalized"]
+
+#: rows up to which dense numpy is used (a dense matrix of 600 rows is 2.9 MB)
+DENSE_LIMIT = 600
+
+
+def symmetric_from_banded(ab: np.ndarray) -> np.ndarray:
+    """The dense symmetric matrix A (n, n) of upper banded storage ``ab`` (u + 1, n)."""
+    u, n = ab.shape[0] - 1, ab.shape[1]
+    a = np.zeros((n, n))
+    for d in range(min(u, n - 1) + 1):        # diagonal d: A[j - d, j] = ab[u - d, j]
+        i = np.arange(n - d)
+        a[i, i + d] = ab[u - d, d:]
+        a[i + d, i] = ab[u - d, d:]
+    return a
+
+
+def cholesky_banded(ab: np.ndarray) -> np.ndarray:
+    """The upper factor U of A = UᵀU in the same banded storage as ``ab`` (LAPACK
+    ``dpbtrf``); raises ``numpy.linalg.LinAlgError`` if A is not positive definite."""
+    ab = np.asarray(ab, dtype=float)
+    u, n = ab.shape[0] - 1, ab.shape[1]
+    if n > DENSE_LIMIT:
+        from scipy.linalg import lapack
+
+        factor, info = lapack.dpbtrf(ab)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"matrix not positive definite (leading minor {info})")
+        return factor
+    upper = np.linalg.cholesky(symmetric_from_banded(ab)).T
+    factor = np.zeros_like(ab)
+    for d in range(min(u, n - 1) + 1):
+        factor[u - d, d:] = np.diagonal(upper, d)
+    return factor
+
+
+def cho_solve_banded(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with UᵀU x = b for the factor of :func:`cholesky_banded` (LAPACK ``dpbtrs``);
+    ``b`` (n,) or (n, k), a new array of the same shape."""
+    factor = np.asarray(factor, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if factor.shape[1] > DENSE_LIMIT:
+        from scipy.linalg import lapack
+
+        x, info = lapack.dpbtrs(factor, b)
+        if info != 0:  # pragma: no cover - only for malformed arguments
+            raise ValueError(f"dpbtrs: illegal argument {-info}")
+        return x
+    upper = np.triu(symmetric_from_banded(factor))
+    return np.linalg.solve(upper, np.linalg.solve(upper.T, b))
+
+
+def eigvalsh_generalized(stiffness: np.ndarray, mass: np.ndarray, count: int | None = None) -> np.ndarray:
+    """The smallest ``count`` (all if None) eigenvalues λ of K φ = λ M φ, ascending, for
+    dense symmetric K and positive definite M: the standard problem L⁻¹ K L⁻ᵀ of M = L Lᵀ
+    (what LAPACK ``dsygv`` does); raises ``numpy.linalg.LinAlgError`` if M is not
+    positive definite."""
+    lower = np.linalg.cholesky(np.asarray(mass, dtype=float))
+    half = np.linalg.solve(lower, np.asarray(stiffness, dtype=float))      # L⁻¹ K
+    reduced = np.linalg.solve(lower, half.T)                               # L⁻¹ K L⁻ᵀ
+    values = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
+    return values if count is None else values[:count]
