@@ -111,12 +111,16 @@ def test_arguments_of_other_types_are_not_given_to_the_prebuilt_functions(prebui
 
 
 def test_matching_of_scalars_and_tuples():
-    m = _prebuilt._matches
+    def m(value, spec):
+        return _prebuilt._matches(value, _prebuilt._compiled(spec))
+
     assert m(3, {"kind": "int"}) and m(np.int64(3), {"kind": "int"}) and not m(True, {"kind": "int"})
     assert m(0.5, {"kind": "float"}) and not m(1, {"kind": "float"})
     assert m(False, {"kind": "bool"}) and not m(0, {"kind": "bool"})
     spec = {"kind": "tuple", "items": [{"kind": "int"}, {"kind": "float"}]}
     assert m((1, 2.0), spec) and not m((1, 2), spec) and not m((1,), spec) and not m([1, 2.0], spec)
+    array = {"kind": "array", "dtype": "float64", "ndim": 1, "layout": "C", "mutable": True}
+    assert m(np.zeros(3), array) and not m(np.zeros(3, np.float32), array) and not m(np.zeros((3, 1)), array)
 
 
 def test_the_stamp_follows_the_kernel_sources(tmp_path, monkeypatch):

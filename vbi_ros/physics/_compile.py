@@ -44,14 +44,17 @@ class Kernel:
         self.py_func = fn
         self.options = options
         self.dispatcher: Any = None
+        self._prebuilt: list | None = None      # [(function, argument specs)], looked up once
 
     def __call__(self, *args):
         if self.dispatcher is None:
             from . import _prebuilt
 
-            prebuilt = _prebuilt.function_for(self.py_func, args)
-            if prebuilt is not None:
-                return prebuilt(*args)
+            if self._prebuilt is None:
+                self._prebuilt = _prebuilt.functions_of(self.py_func)
+            for function, specs in self._prebuilt:
+                if _prebuilt.accepts(specs, args):
+                    return function(*args)
             use_compiler()
         return self.dispatcher(*args)
 

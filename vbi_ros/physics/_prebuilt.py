@@ -11,13 +11,14 @@ function and its argument types.  The stamp hashes the kernel sources, the Pytho
 version and this CPU's model and flags (the code is built for this CPU: ``-mcpu=host``),
 so a changed kernel or another machine finds no module and uses numba.
 
-:func:`function_for` (called by :class:`._compile.Kernel` on a kernel's call while numba
-is not up) returns the prebuilt function when the arguments have exactly the types one
-was built for: the same dtypes, dimensions and contiguity, writable arrays, Python
-ints/floats/bools as numba would type them, tuples field by field.  The extension's
-wrappers do not check types themselves, so anything else goes to numba.  The prebuilt
-functions call the same numba-compiled code with the same options (floating-point
-contraction where the kernel has it), so their results are those of the numba path
+:func:`function_for` (what :class:`._compile.Kernel` does on a kernel's call while numba
+is not up, with the list of :func:`functions_of` looked up once) returns the prebuilt
+function when the arguments have exactly the types one was built for: the same dtypes,
+dimensions and contiguity, writable arrays, Python ints/floats/bools as numba would type
+them, tuples field by field.  The extension's wrappers do not check types themselves, so
+anything else goes to numba.  The prebuilt functions call the same numba-compiled code
+with the same options (floating-point contraction where the kernel has it), so their
+results are those of the numba path
 (test/test_prebuilt.py compares them).
 
 ``VBI_ROS_PREBUILT=0`` in the environment switches the prebuilt kernels off.
@@ -36,7 +37,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["ENTRY_POINTS", "ENVIRONMENT_SWITCH", "function_for", "loaded", "stamp", "module_path", "build"]
+__all__ = ["ENTRY_POINTS", "ENVIRONMENT_SWITCH", "functions_of", "accepts", "function_for", "loaded", "stamp",
+           "module_path", "build"]
 
 #: the kernels called from Python (module, function): what the extension exports
 ENTRY_POINTS = (
@@ -60,7 +62,7 @@ BUILD_DIR = "prebuilt"
 #: (module name, function name) -> [(prebuilt function, argument specs)], once loaded
 _table: dict[tuple[str, str], list[tuple[Callable, list]]] | None = None
 #: tuples (by id) whose items matched a spec, kept alive so that the id stays theirs
-_checked_tuples: dict[int, tuple[Any, int]] = {}
+_checked_tuples: dict[int, tuple[Any, tuple]] = {}
 
 
 def _cpu_identity() -> str:
@@ -106,8 +108,19 @@ def _load() -> dict:
     table: dict = {}
     for entry in listing["exports"]:
         key = (f"{__package__}.{entry['module']}", entry["function"])
-        table.setdefault(key, []).append((getattr(module, entry["name"]), entry["args"]))
+        table.setdefault(key, []).append((getattr(module, entry["name"]), tuple(_compiled(a) for a in entry["args"])))
     return table
+
+
+def _compiled(spec: dict) -> tuple:
+    """A spec of the listing in the form :func:`_matches` reads fast: (kind, ...), the
+    dtype as a numpy dtype (comparing ``dtype.name`` costs ~5 µs a call)."""
+    kind = spec["kind"]
+    if kind == "array":
+        return ("array", np.dtype(spec["dtype"]), spec["ndim"], spec["layout"], spec["mutable"])
+    if kind == "tuple":
+        return ("tuple", tuple(_compiled(i) for i in spec["items"]))
+    return (kind,)
 
 
 def loaded() -> bool:
@@ -118,27 +131,38 @@ def loaded() -> bool:
     return bool(_table)
 
 
-def function_for(py_func: Callable, args: tuple) -> Callable | None:
-    """The prebuilt function for ``py_func`` built for exactly the types of ``args``, or None."""
+def functions_of(py_func: Callable) -> list[tuple[Callable, tuple]]:
+    """The prebuilt functions of kernel ``py_func`` with their argument specs ([] if none)."""
     global _table
     if _table is None:
         _table = _load()
-    if not _table:
-        return None
-    for function, specs in _table.get((py_func.__module__, py_func.__name__), ()):
-        if len(specs) == len(args) and all(_matches(a, s) for a, s in zip(args, specs)):
+    return list(_table.get((py_func.__module__, py_func.__name__), ()))
+
+
+def accepts(specs: tuple, args: tuple) -> bool:
+    """True if ``args`` have exactly the types of ``specs`` (one prebuilt function's)."""
+    return len(specs) == len(args) and all(map(_matches, args, specs))
+
+
+def function_for(py_func: Callable, args: tuple) -> Callable | None:
+    """The prebuilt function for ``py_func`` built for exactly the types of ``args``, or None."""
+    for function, specs in functions_of(py_func):
+        if accepts(specs, args):
             return function
     return None
 
 
-def _matches(value: Any, spec: dict) -> bool:
-    """True if ``value`` has the numba type that ``spec`` describes (:func:`_spec_of`)."""
-    kind = spec["kind"]
+def _matches(value: Any, spec: tuple) -> bool:
+    """True if ``value`` has the numba type that ``spec`` (:func:`_compiled` of
+    :func:`_spec_of`) describes.  A matched tuple is remembered by identity (the stepper
+    passes the same tables at every call)."""
+    kind = spec[0]
     if kind == "array":
-        return (isinstance(value, np.ndarray) and value.dtype.name == spec["dtype"] and value.ndim == spec["ndim"]
-                and value.flags.aligned and (value.flags.writeable or not spec["mutable"])
-                and (spec["layout"] != "C" or value.flags.c_contiguous)
-                and (spec["layout"] != "F" or value.flags.f_contiguous))
+        if not isinstance(value, np.ndarray) or value.dtype != spec[1] or value.ndim != spec[2]:
+            return False
+        flags = value.flags
+        return (flags.aligned and (flags.writeable or not spec[4]) and (spec[3] != "C" or flags.c_contiguous)
+                and (spec[3] != "F" or flags.f_contiguous))
     if kind == "int":
         return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     if kind == "float":
@@ -146,15 +170,16 @@ def _matches(value: Any, spec: dict) -> bool:
     if kind == "bool":
         return isinstance(value, (bool, np.bool_))
     if kind == "tuple":
-        if not isinstance(value, tuple) or len(value) != len(spec["items"]):
+        items = spec[1]
+        if not isinstance(value, tuple) or len(value) != len(items):
             return False
         seen = _checked_tuples.get(id(value))
-        if seen is not None and seen[0] is value and seen[1] == id(spec):
+        if seen is not None and seen[0] is value and seen[1] is spec:
             return True
-        if all(_matches(v, s) for v, s in zip(value, spec["items"])):
+        if all(_matches(v, s) for v, s in zip(value, items)):
             if len(_checked_tuples) > 64:
                 _checked_tuples.clear()
-            _checked_tuples[id(value)] = (value, id(spec))
+            _checked_tuples[id(value)] = (value, spec)
             return True
         return False
     return False
