@@ -136,6 +136,16 @@ def whole_run_tables(base, quick: bool) -> None:
     runs = {(name, "fast"): [] for name in cases}
     runs[("fe 40 el.", "banded")] = []
     steppers = {}
+    from vbi_ros.physics import _prebuilt
+
+    # warm-up, not timed: a fresh process (no numba import before the first run when the
+    # prebuilt module is used) runs its first ~0.5 s measurably slower on this VM
+    begin = time.perf_counter()
+    while time.perf_counter() - begin < 1.0:
+        for params in cases.values():
+            whole_run(params, "fast")
+    print(f"kernels: {'prebuilt module' if _prebuilt.loaded() else 'numba'} (python -m vbi_ros.kernels builds "
+          "the prebuilt module; VBI_ROS_PREBUILT=0 uses numba)")
     for _ in range(2 if quick else 3):   # alternate, so all see the same machine load
         for _ in range(3):
             for name, params in cases.items():
