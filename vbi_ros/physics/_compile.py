@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import sys
+import threading
 from typing import Any, Callable
 
 __all__ = ["Kernel", "njit", "njit_contract", "inline", "use_compiler", "compiler_available", "compiler_started"]
@@ -32,6 +33,7 @@ _AVAILABLE = importlib.util.find_spec("numba") is not None
 _KERNELS: list["Kernel"] = []
 #: numba, once :func:`use_compiler` brought it up
 _numba: Any = None
+_lock = threading.Lock()
 
 
 class Kernel:
@@ -46,8 +48,8 @@ class Kernel:
         self.dispatcher: Any = None
         self._prebuilt: list | None = None      # [(function, argument specs)], looked up once
 
-    def __call__(self, *args):
-        if self.dispatcher is None:
+    def __call__(self, *args, **kwargs):
+        if self.dispatcher is None and not kwargs:      # prebuilt functions take positions only
             from . import _prebuilt
 
             if self._prebuilt is None:
@@ -55,8 +57,9 @@ class Kernel:
             for function, specs in self._prebuilt:
                 if _prebuilt.accepts(specs, args):
                     return function(*args)
+        if self.dispatcher is None:
             use_compiler()
-        return self.dispatcher(*args)
+        return self.dispatcher(*args, **kwargs)
 
     def __repr__(self) -> str:
         return f"<kernel {self.py_func.__module__}.{self.py_func.__qualname__}>"
@@ -104,15 +107,15 @@ def use_compiler():
     """Import numba and make every recorded function a numba dispatcher, bound in its
     module under its name (idempotent); returns numba.  Raises ImportError without it."""
     global _numba
-    if _numba is not None:
-        return _numba
-    import numba
+    with _lock:
+        if _numba is None:
+            import numba
 
-    for kernel in _KERNELS:
-        kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
-        setattr(sys.modules[kernel.py_func.__module__], kernel.py_func.__name__, kernel.dispatcher)
-    _numba = numba
-    return numba
+            for kernel in _KERNELS:
+                kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
+                setattr(sys.modules[kernel.py_func.__module__], kernel.py_func.__name__, kernel.dispatcher)
+            _numba = numba
+    return _numba
 
 
 def kernels() -> list[Kernel]:

@@ -148,17 +148,16 @@ def start_compiler() -> None:
 
     if not compiler_available() or _prebuilt.loaded():
         return
-    numba = use_compiler()
+    use_compiler()
     try:        # numba's own API for it (stable since 0.4x); without it the first call does it
         from numba.core.registry import cpu_target
 
         cpu_target.target_context.refresh()
     except (ImportError, AttributeError):  # pragma: no cover
         pass
-    del numba
 
 
-#: the decorators of the kernels (:mod:`._compile`; the road and shape modules use them too)
+#: the decorators of this module's kernels (:mod:`._compile`)
 _njit = njit
 _njit_contract = njit_contract
 _inline = inline

@@ -30,7 +30,8 @@ import math
 
 import numpy as np
 
-from ._fast import _njit, _njit_contract
+from ._compile import njit as _njit
+from ._compile import njit_contract as _njit_contract
 
 __all__ = ["harmonic_derivatives", "tile_values", "tile_derivatives", "envelope_concave", "window_candidates",
            "refine_newton", "NEWTON_STEP_TOL", "NEWTON_ITERATIONS", "CONCAVE_STREAMS"]

@@ -15,7 +15,7 @@ arithmetic, when numba is missing).
 """
 from __future__ import annotations
 
-from ._fast import _njit
+from ._compile import njit as _njit
 
 __all__ = ["hermite_contact_shapes"]
 
