@@ -68,3 +68,23 @@ def test_an_interrupt_ends_every_process_quietly(tmp_path, signum, group):
         assert err.strip().splitlines() == ["vbi_ros kernels: interrupted (what finished is cached; a run "
                                             "compiles the rest)"], err
         assert processes_with(marker) == [], (delay, "case processes left running")
+
+
+def test_a_failed_prebuilt_build_is_a_warning_and_runs_keep_numba(monkeypatch, tmp_path, capsys):
+    """Without a C compiler (or any other build failure) the kernels are still compiled and
+    cached, and the command succeeds with a warning: runs then use numba, as before."""
+    from vbi_ros.physics import _prebuilt
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("kernel case 'prebuilt' failed (exit 1):\nerror: command 'gcc' failed: No such file")
+
+    from vbi_ros.nodes import launcher
+
+    monkeypatch.setattr(launcher, "install", lambda: None)        # keep pytest's own signal handlers
+    monkeypatch.setattr(kernels, "compile_kernels", lambda *a, **k: {})
+    monkeypatch.setattr(kernels, "build_prebuilt", fail)
+    monkeypatch.setattr(_prebuilt, "module_path", lambda directory=None: tmp_path / "absent.so")
+    assert kernels.main([]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the prebuilt module was not built (error: command 'gcc' failed: No such file)" in err
+    assert "Traceback" not in err

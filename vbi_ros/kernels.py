@@ -224,7 +224,12 @@ def main(argv: list[str] | None = None) -> int:
             if _prebuilt.module_path().exists():
                 print(f"  {PREBUILT}: up to date", flush=True)
             else:
-                build_prebuilt(report, stopped=stopped)
+                try:
+                    build_prebuilt(report, stopped=stopped)
+                except RuntimeError as exc:     # e.g. no C compiler: runs use numba, as before
+                    reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unknown"
+                    print(f"vbi_ros kernels: warning: the prebuilt module was not built ({reason}); "
+                          "runs use numba's cache", file=sys.stderr, flush=True)
     except KeyboardInterrupt:
         print("vbi_ros kernels: interrupted (what finished is cached; a run compiles the rest)",
               file=sys.stderr, flush=True)
