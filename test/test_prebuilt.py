@@ -173,3 +173,14 @@ print(sorted({m.split(".")[0] for m in sys.modules} & {"numba", "scipy", "llvmli
                           text=True, cwd=root, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+@pytest.mark.parametrize("listing", ["not json", '{"stamp": "x"}', '{"exports": [{"module": "_fast"}]}'])
+def test_a_damaged_build_is_ignored(tmp_path, monkeypatch, listing):
+    """A truncated or foreign listing, or a module that is not an extension, gives no
+    prebuilt functions (numba is used) rather than an error."""
+    so = tmp_path / "_prebuilt_kernels_0123456789abcdef.cpython-311-x86_64-linux-gnu.so"
+    so.write_bytes(b"\x7fELF not really")
+    (tmp_path / "_prebuilt_kernels_0123456789abcdef.json").write_text(listing)
+    monkeypatch.setattr(_prebuilt, "module_path", lambda directory=None: so)
+    assert _prebuilt._load() == {}

@@ -60,7 +60,7 @@ _HERE = Path(__file__).resolve().parent
 BUILD_DIR = "prebuilt"
 
 #: (module name, function name) -> [(prebuilt function, argument specs)], once loaded
-_table: dict[tuple[str, str], list[tuple[Callable, list]]] | None = None
+_table: dict[tuple[str, str], list[tuple[Callable, tuple]]] | None = None
 #: tuples (by id) whose items matched a spec, kept alive so that the id stays theirs
 _checked_tuples: dict[int, tuple[Any, tuple]] = {}
 
@@ -103,12 +103,13 @@ def _load() -> dict:
         spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-    except (OSError, ImportError, ValueError):
-        return {}
-    table: dict = {}
-    for entry in listing["exports"]:
-        key = (f"{__package__}.{entry['module']}", entry["function"])
-        table.setdefault(key, []).append((getattr(module, entry["name"]), tuple(_compiled(a) for a in entry["args"])))
+        table: dict = {}
+        for entry in listing["exports"]:
+            key = (f"{__package__}.{entry['module']}", entry["function"])
+            table.setdefault(key, []).append((getattr(module, entry["name"]),
+                                              tuple(_compiled(a) for a in entry["args"])))
+    except (OSError, ImportError, ValueError, KeyError, AttributeError, TypeError):
+        return {}         # no module for these sources, or not one this code can read: numba
     return table
 
 
