@@ -262,6 +262,20 @@ def wait_connected(node, ex, pub, proc, timeout=START_TIMEOUT):
     spin_until(ex, lambda: False, 0.5)     # let discovery settle on the node's side too
 
 
+def wait_publishing_to(node, ex, collector, proc, timeout=START_TIMEOUT):
+    """Until the *identifier's* publisher of ``collector``'s topic is on the graph: a
+    volatile collector misses what is published before the two have matched (the first
+    crossing of a fast-starting simulator, 1.5 s after the identifier came up, was lost
+    once on a loaded machine)."""
+    topic = collector.sub.topic_name
+
+    def found():
+        names = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
+        return "identifier" in names or not proc.alive()
+    assert spin_until(ex, found, timeout) and proc.alive(), f"identifier did not come up:\n{proc.output()[1]}"
+    spin_until(ex, lambda: False, 0.5)     # let discovery settle on the node's side too
+
+
 def assert_tones(found, tones, rel=2e-3):
     found = np.asarray(found)
     assert len(found) == len(tones), found
@@ -461,6 +475,7 @@ def test_identifier_odometry_separates_passes_in_a_row(ros, env, tmp_path, procs
         "input_timeout": 0.5, "f_min": 2.0}, env, tmp_path)
     procs.append(ident)
     assert wait_for_output(ident, "identifying on", START_TIMEOUT), ident.output()[1]
+    wait_publishing_to(node, ex, crossing, ident)      # DEEP is volatile: both crossings are needed
     sim = start_sim(env, tmp_path, procs, **CROSSING_1S, **{"simulation.passes": 2,
                                                             "simulation.wait_for_subscribers": 1})
     assert wait_exit(sim, 60.0) == 0, sim.output()[1]
