@@ -33,8 +33,9 @@ bytecode: setup
 
 # the full scan: simulator, identifier and recorder as separate ROS 2 processes over DDS
 # (on this machine only: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); prints the table of
-# true vs identified frequencies; the bag goes to results/scan_bag (replaced each run)
-scan: setup bytecode
+# true vs identified frequencies; the bag goes to results/scan_bag (replaced each run).
+# The kernels first, so that bridge_sim (and every later vbi-simulate) starts without numba
+scan: setup bytecode kernels
 	mkdir -p $(OUT)
 	rm -rf $(OUT)/scan_bag
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \

@@ -184,3 +184,22 @@ def test_a_damaged_build_is_ignored(tmp_path, monkeypatch, listing):
     (tmp_path / "_prebuilt_kernels_0123456789abcdef.json").write_text(listing)
     monkeypatch.setattr(_prebuilt, "module_path", lambda directory=None: so)
     assert _prebuilt._load() == {}
+
+
+def test_a_call_with_keywords_goes_to_numba_and_gives_the_same_values(prebuilt_module):
+    """The prebuilt wrappers take positional arguments only: a kernel called with keywords
+    brings numba up and answers the same."""
+    code = """
+import json, sys
+import numpy as np
+from vbi_ros.physics import _road_fast
+amp, om, ph = np.array([1e-3, 2e-3]), np.array([1.0, 3.0]), np.array([0.1, 0.2])
+a = np.empty((5, 3)); b = np.empty((5, 3))
+_road_fast.harmonic_derivatives(amp, om, ph, 0.0, 0.1, 5, a)
+before = "numba" in sys.modules
+_road_fast.harmonic_derivatives(amp, om, ph, 0.0, 0.1, 5, out=b)
+print(json.dumps({"before": before, "after": "numba" in sys.modules, "same": bool(np.array_equal(a, b))}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"before": False, "after": True, "same": True}
