@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         from .physics import _prebuilt
 
         begin = time.perf_counter()
-        path = _prebuilt.build()
+        path = _prebuilt.build(run_all_cases)
         print(json.dumps({"seconds": time.perf_counter() - begin, "kernels": [str(path)]}), flush=True)
         return 0
     if args.jobs is not None and args.jobs < 1:

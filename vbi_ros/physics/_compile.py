@@ -54,9 +54,9 @@ class Kernel:
 
             if self._prebuilt is None:
                 self._prebuilt = _prebuilt.functions_of(self.py_func)
-            for function, specs in self._prebuilt:
-                if _prebuilt.accepts(specs, args):
-                    return function(*args)
+            function = _prebuilt.choose(self._prebuilt, args)
+            if function is not None:
+                return function(*args)
         if self.dispatcher is None:
             use_compiler()
         return self.dispatcher(*args, **kwargs)
@@ -117,7 +117,3 @@ def use_compiler():
             _numba = numba
     return _numba
 
-
-def kernels() -> list[Kernel]:
-    """The recorded kernels (for :mod:`._prebuilt` and :mod:`vbi_ros.kernels`)."""
-    return list(_KERNELS)

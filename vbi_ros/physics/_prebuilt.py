@@ -37,7 +37,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["ENTRY_POINTS", "ENVIRONMENT_SWITCH", "functions_of", "accepts", "function_for", "loaded", "stamp",
+__all__ = ["ENTRY_POINTS", "ENVIRONMENT_SWITCH", "functions_of", "choose", "function_for", "loaded", "stamp",
            "module_path", "build"]
 
 #: the kernels called from Python (module, function): what the extension exports
@@ -140,17 +140,18 @@ def functions_of(py_func: Callable) -> list[tuple[Callable, tuple]]:
     return list(_table.get((py_func.__module__, py_func.__name__), ()))
 
 
-def accepts(specs: tuple, args: tuple) -> bool:
-    """True if ``args`` have exactly the types of ``specs`` (one prebuilt function's)."""
-    return len(specs) == len(args) and all(map(_matches, args, specs))
+def choose(functions: list[tuple[Callable, tuple]], args: tuple) -> Callable | None:
+    """The first of ``functions`` (:func:`functions_of`) built for exactly the types of
+    ``args``, or None."""
+    for function, specs in functions:
+        if len(specs) == len(args) and all(map(_matches, args, specs)):
+            return function
+    return None
 
 
 def function_for(py_func: Callable, args: tuple) -> Callable | None:
     """The prebuilt function for ``py_func`` built for exactly the types of ``args``, or None."""
-    for function, specs in functions_of(py_func):
-        if accepts(specs, args):
-            return function
-    return None
+    return choose(functions_of(py_func), args)
 
 
 def _matches(value: Any, spec: tuple) -> bool:
@@ -215,11 +216,12 @@ def _wrapper(target: Callable, count: int) -> Callable:
     return scope["entry"]
 
 
-def build(directory: Path | None = None, run_cases: Callable[[], None] | None = None) -> Path:
-    """Build the extension for the current sources into ``directory`` (default: next to
-    them); returns its path.  ``run_cases()`` must call every entry point with the
-    argument types to export (numba compiles or loads each signature); the default runs
-    :data:`vbi_ros.kernels.KERNEL_CASES`.  Older builds in the directory are removed."""
+def build(run_cases: Callable[[], None], directory: Path | None = None) -> Path:
+    """Build the extension for the current sources into ``directory`` (default: the build
+    folder next to them); returns its path.  ``run_cases()`` must call every entry point
+    with the argument types to export (numba compiles or loads each signature;
+    ``python -m vbi_ros.kernels`` passes its cases).  Older builds in the directory are
+    removed."""
     import tempfile
 
     from numba.core import typing
@@ -230,8 +232,6 @@ def build(directory: Path | None = None, run_cases: Callable[[], None] | None = 
     directory = Path(directory or _HERE / BUILD_DIR)
     directory.mkdir(parents=True, exist_ok=True)
     _compile.use_compiler()
-    if run_cases is None:
-        from ..kernels import run_all_cases as run_cases
     run_cases()
     target = module_path(directory)
     stem = target.name.split(".")[0]
@@ -263,6 +263,3 @@ def build(directory: Path | None = None, run_cases: Callable[[], None] | None = 
         os.replace(built, target)
     return target
 
-
-if __name__ == "__main__":  # pragma: no cover - python -m vbi_ros.physics._prebuilt
-    print(build())
