@@ -29,6 +29,9 @@ def test_factor_and_solve_equal_lapack_to_rounding(n):
     rng = np.random.default_rng(n)
     ab, a = random_spd_banded(n, 3, rng)
     np.testing.assert_array_equal(linalg.symmetric_from_banded(ab), a)
+    np.testing.assert_array_equal(linalg.sparse_from_banded(ab).toarray(), a)
+    diagonal = ab[3:]                                  # u = 0: the modal bridge's storage
+    np.testing.assert_array_equal(linalg.sparse_from_banded(diagonal).toarray(), np.diag(ab[3]))
     factor = linalg.cholesky_banded(ab)
     ref, info = lapack.dpbtrf(ab)
     assert info == 0

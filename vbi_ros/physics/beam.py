@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .bridge import DamageZone, check_damage_zones, rigidity_segments
-from .linalg import DENSE_LIMIT, eigvalsh_generalized, symmetric_from_banded
+from .linalg import DENSE_LIMIT, eigvalsh_generalized, sparse_from_banded, symmetric_from_banded
 
 if TYPE_CHECKING:  # pragma: no cover
     import scipy.sparse
@@ -169,19 +169,6 @@ def _assemble_upper_banded(elements: np.ndarray, dofs: np.ndarray, n: int) -> np
     return np.bincount(flat, weights=values, minlength=(BANDWIDTH + 1) * n).reshape(BANDWIDTH + 1, n)
 
 
-def _from_upper_banded(ab: np.ndarray) -> scipy.sparse.csr_matrix:
-    """The symmetric sparse matrix of upper banded storage ab[u + i - j, j] = A[i, j]."""
-    import scipy.sparse  # here: a run of the fast path needs no scipy (physics/linalg.py)
-
-    u = ab.shape[0] - 1
-    n = ab.shape[1]
-    offsets = list(range(min(u, n - 1) + 1))      # a one-element beam has fewer diagonals
-    diagonals = [ab[u - k, k:] for k in offsets]
-    diagonals += diagonals[1:]
-    offsets += [-k for k in offsets[1:]]
-    return scipy.sparse.diags(diagonals, offsets, shape=(n, n), format="csr")
-
-
 @dataclass
 class Bridge:
     """Finite element model of a simply supported bridge (Euler-Bernoulli beam), model "fe".
@@ -274,14 +261,14 @@ class Bridge:
     def mass(self) -> scipy.sparse.csr_matrix:
         """Consistent mass matrix [m_b] of the free DOFs (kg, kg·m, kg·m²), sparse."""
         if "mass" not in self._sparse:
-            self._sparse["mass"] = _from_upper_banded(self.mass_banded)
+            self._sparse["mass"] = sparse_from_banded(self.mass_banded)
         return self._sparse["mass"]
 
     @property
     def stiffness(self) -> scipy.sparse.csr_matrix:
         """Stiffness matrix [k_b] of the free DOFs (N/m, N, N·m), sparse."""
         if "stiffness" not in self._sparse:
-            self._sparse["stiffness"] = _from_upper_banded(self.stiffness_banded)
+            self._sparse["stiffness"] = sparse_from_banded(self.stiffness_banded)
         return self._sparse["stiffness"]
 
     # ------------------------------------------------------------------ modes

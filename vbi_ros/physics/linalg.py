@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DENSE_LIMIT", "symmetric_from_banded", "cholesky_banded", "cho_solve_banded", "eigvalsh_generalized"]
+__all__ = ["DENSE_LIMIT", "symmetric_from_banded", "sparse_from_banded", "cholesky_banded", "cho_solve_banded",
+           "eigvalsh_generalized"]
 
 #: rows up to which dense numpy is used (a dense matrix of 600 rows is 2.9 MB)
 DENSE_LIMIT = 600
@@ -32,6 +33,19 @@ def symmetric_from_banded(ab: np.ndarray) -> np.ndarray:
         a[i, i + d] = ab[u - d, d:]
         a[i + d, i] = ab[u - d, d:]
     return a
+
+
+def sparse_from_banded(ab: np.ndarray):
+    """The symmetric matrix of upper banded storage ``ab`` as a scipy.sparse CSR matrix
+    (scipy imported here: only the dense reference path and large models ask for one)."""
+    import scipy.sparse
+
+    u, n = ab.shape[0] - 1, ab.shape[1]
+    offsets = list(range(min(u, n - 1) + 1))      # a one-element beam has fewer diagonals
+    diagonals = [ab[u - k, k:] for k in offsets]
+    diagonals += diagonals[1:]
+    offsets += [-k for k in offsets[1:]]
+    return scipy.sparse.diags(diagonals, offsets, shape=(n, n), format="csr")
 
 
 def cholesky_banded(ab: np.ndarray) -> np.ndarray:

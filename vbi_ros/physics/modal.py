@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .bridge import DamageZone, check_damage_zones, rigidity_segments
+from .linalg import sparse_from_banded
 
 if TYPE_CHECKING:  # pragma: no cover
     import scipy.sparse
@@ -165,23 +166,17 @@ class ModalBridge:
     @property
     def mass(self) -> scipy.sparse.csr_matrix:
         """Modal mass matrix diag(m̄L/2) (kg; the dense reference path's, built when asked)."""
-        import scipy.sparse
-
-        return scipy.sparse.diags(self.mass_banded[0]).tocsr()
+        return sparse_from_banded(self.mass_banded)
 
     @property
     def stiffness(self) -> scipy.sparse.csr_matrix:
         """Modal stiffness matrix diag((m̄L/2)ω_n²) (N/m)."""
-        import scipy.sparse
-
-        return scipy.sparse.diags(self.stiffness_banded[0]).tocsr()
+        return sparse_from_banded(self.stiffness_banded)
 
     @property
     def damping(self) -> scipy.sparse.csr_matrix:
         """Modal damping matrix diag((m̄L/2)·2ζω_n) (N·s/m)."""
-        import scipy.sparse
-
-        return scipy.sparse.diags(self.damping_banded[0]).tocsr()
+        return sparse_from_banded(self.damping_banded)
 
     def frequencies(self, modes: int = 5) -> np.ndarray:
         """The first ``modes`` (at most ``self.modes``) natural frequencies, Hz ascending."""
