@@ -14,7 +14,7 @@ finds every kernel in the cache.  With a warm cache it takes a few seconds.
 Then it builds the *prebuilt module* (:mod:`vbi_ros.physics._prebuilt`, ``numba.pycc``;
 ``--no-prebuilt`` skips it): the same compiled code as an extension module that a run
 loads in a few ms without importing numba at all, for the argument types the cases
-called the kernels with (15-20 s once numba's cache is warm; a run with other types, or
+called the kernels with (14-17 s here once numba's cache is warm; a run with other types, or
 after a kernel source changed, uses numba as before).  A fresh ``vbi-simulate`` of the
 paper case then takes 0.4 s instead of 1.2-1.5 s (docs/performance.md).
 
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--case", choices=list(KERNEL_CASES), help=argparse.SUPPRESS)   # a worker's job
     ap.add_argument("--prebuilt", action="store_true", help=argparse.SUPPRESS)       # the build's job
     ap.add_argument("--no-prebuilt", action="store_true",
-                    help="numba's cache only: do not build the prebuilt module (15-20 s)")
+                    help="numba's cache only: do not build the prebuilt module (14-17 s here)")
     args = ap.parse_args(argv)
     if args.case is not None:
         seconds, kernels = _run_case(KERNEL_CASES[args.case])
