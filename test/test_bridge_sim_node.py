@@ -292,7 +292,9 @@ def test_two_passes(ros, start):
 def test_noise(ros, start):
     """noise_density 0.01 m/s²/√Hz at 1 kHz: σ = 0.01·√500; covariance diagonal σ²."""
     node, ex = ros
-    body = Recorder(node, Imu, "vehicle/body/imu", 10)
+    # a deep reader queue: the statistics need the samples, and a stall of this process (two
+    # ROS tests run at once) overflows keep-last 10 at 1 kHz after 10 ms (CI lost 155 so)
+    body = Recorder(node, Imu, "vehicle/body/imu", DEEP)
     proc = start({"vehicle.start_position": -5.0, "simulation.duration": 0.5, "imu.noise_density": 0.01,
                   "simulation.real_time_factor": 1.0, "simulation.wait_for_subscribers": 1})
     code = run_to_end(ex, proc, lambda: len(body) >= 501)
