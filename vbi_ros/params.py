@@ -54,8 +54,9 @@ class ParameterError(ValueError):
         super().__init__(text)
 
 
-class _RosYamlLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` (no code execution) that reads floats as ROS 2 does.
+class _RosYamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """``yaml.SafeLoader`` (no code execution) that reads floats as ROS 2 does; libyaml's
+    parser where PyYAML has it (the same documents, ~10× faster than the pure-Python one).
 
     PyYAML follows YAML 1.1, where ``27.5e9`` (no exponent sign) is a string; ROS 2's
     parameter parser and YAML 1.2 read it as a double.

@@ -30,7 +30,7 @@ from __future__ import annotations
 import functools
 import json
 import sys
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def _design(substeps: int) -> tuple[np.ndarray, np.ndarray]:
 def _table() -> dict:
     """The kept designs by sub-step count (empty if the file is missing)."""
     try:
-        text = resources.files(__package__).joinpath(DESIGN_TABLE).read_text(encoding="utf-8")
+        text = Path(__file__).with_name(DESIGN_TABLE).read_text(encoding="utf-8")
     except OSError:
         return {}
     return json.loads(text)["designs"]
