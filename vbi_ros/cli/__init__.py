@@ -6,6 +6,10 @@ import signal
 import sys
 import threading
 
+from ..threads import one_blas_thread
+
+one_blas_thread()       # before any tool imports numpy (vbi_ros.threads)
+
 #: exit status of a tool stopped by Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports it)
 INTERRUPTED = 130
 

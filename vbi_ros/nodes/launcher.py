@@ -47,6 +47,8 @@ import signal
 import sys
 import time
 
+from ..threads import one_blas_thread
+
 #: ``{"signal": None}`` until SIGINT or SIGTERM arrives, then that signal's number
 STOP: dict = {"signal": None}
 #: before a publishing node's first message, its publishers' match counts must stay
@@ -106,7 +108,10 @@ def _on_signal(signum, _frame) -> None:
 
 
 def install() -> dict:
-    """Make SIGINT and SIGTERM set :data:`STOP` (idempotent); returns it."""
+    """Make SIGINT and SIGTERM set :data:`STOP` (idempotent); returns it.  Also one BLAS
+    thread for the process unless the user set one (:mod:`vbi_ros.threads`): this runs
+    before numpy is imported."""
+    one_blas_thread()
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     return STOP
