@@ -26,7 +26,7 @@ from scipy.integrate import solve_ivp
 
 __all__ = ["PAPER_BRIDGE", "PAPER_FREQUENCIES", "GRAVITY", "SineProfile", "modal_reference",
            "vehicle_modal_reference", "moving_force_series", "moving_forces_series", "biggs_body",
-           "loaded_frequencies"]
+           "loaded_frequencies", "hermite_beam_frequencies", "stepped_beam_frequencies"]
 
 #: the paper's bridge (Yang & Cao, Sect. 22.3.1), with its 40 elements
 PAPER_BRIDGE = dict(length=30.0, elastic_modulus=27.5e9, second_moment_of_area=0.175,
@@ -477,6 +477,36 @@ def _stepped_beam_determinant(omega, length, ei, mbar, segments):
         else:
             a[row:row + 4, cols] = right * scale
     return np.linalg.det(a)
+
+
+def hermite_beam_frequencies(bridge: Mapping, elements: int, modes: int = 5) -> np.ndarray:
+    """Natural frequencies (Hz) of the *discrete* model: a simply supported beam of
+    ``elements`` equal consistent-mass Hermitian elements, in closed form (to rounding).
+
+    The mesh's mode n is exactly w_j = A sin(jφ), θ_j = B cos(jφ) at node j, φ = nπ/N
+    (the support rotation rows are half the interior ones and hold with it).  An interior
+    node's two rows reduce to a 2×2 problem K_r x = λ M_r x in (A, B·l_e), with
+    s = sin(φ/2):
+
+        K_r = EI/l_e³ · [[48 s², −12 sin φ], [−12 sin φ, 12 − 8 s²]],  det = 192 s⁴ (EI/l_e³)²
+        M_r = m̄ l_e/420 · [[312 + 108 cos φ, 26 sin φ], [26 sin φ, 8 − 6 cos φ]]
+
+    The lower root of det(K_r − λ M_r) = a λ² − b λ + c is taken as 2c/(b + √(b² − 4ac)),
+    which has no cancellation, so the lowest modes are exact to ~ε where an eigensolver of
+    the assembled matrices loses ε·λ_max/λ (the standard numerical check of FE eigenvalues
+    against a dispersion relation)."""
+    L, ei, mbar = _beam(bridge)
+    le = L / elements
+    n = np.arange(1, modes + 1, dtype=float)
+    phi = n * np.pi / elements
+    s2 = np.sin(phi / 2) ** 2
+    k11, k12, k22 = 48.0 * s2, -12.0 * np.sin(phi), 12.0 - 8.0 * s2
+    m11, m12, m22 = 312.0 + 108.0 * np.cos(phi), 26.0 * np.sin(phi), 8.0 - 6.0 * np.cos(phi)
+    a = m11 * m22 - m12**2
+    b = k11 * m22 + k22 * m11 - 2.0 * k12 * m12
+    c = 192.0 * s2**2
+    lam = 2.0 * c / (b + np.sqrt(b * b - 4.0 * a * c)) * (ei / le**3) / (mbar * le / 420.0)
+    return np.sqrt(lam) / (2.0 * np.pi)
 
 
 def stepped_beam_frequencies(bridge, zones=(), modes=5):

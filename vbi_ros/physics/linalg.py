@@ -85,11 +85,32 @@ def cho_solve_banded(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def eigvalsh_generalized(stiffness: np.ndarray, mass: np.ndarray, count: int | None = None) -> np.ndarray:
     """The smallest ``count`` (all if None) eigenvalues λ of K φ = λ M φ, ascending, for
-    dense symmetric K and positive definite M: the standard problem L⁻¹ K L⁻ᵀ of M = L Lᵀ
-    (what LAPACK ``dsygv`` does); raises ``numpy.linalg.LinAlgError`` if M is not
+    dense symmetric K and positive definite M.
+
+    A symmetric eigensolver's error is ~ε‖A‖ in every eigenvalue, so the standard
+    problem L⁻¹ K L⁻ᵀ of M = L Lᵀ (what LAPACK ``dsygv`` does) gives the lowest modes,
+    the ones that matter, a relative error ε λ_max/λ that grows as elements⁴
+    (8·10⁻⁷ for mode 1 of a 300-element beam, 100× its discretisation error).  When K is
+    positive definite too (a supported bridge, a vehicle on tyres) the inverted problem
+    M φ = μ K φ, μ = 1/λ, is solved instead (K = L Lᵀ, eigenvalues of L⁻¹ M L⁻ᵀ): the
+    lowest modes are its largest μ, accurate to ε relative.  Otherwise (K singular or
+    indefinite) the standard problem.  Raises ``numpy.linalg.LinAlgError`` if M is not
     positive definite."""
-    lower = np.linalg.cholesky(np.asarray(mass, dtype=float))
-    half = np.linalg.solve(lower, np.asarray(stiffness, dtype=float))      # L⁻¹ K
-    reduced = np.linalg.solve(lower, half.T)                               # L⁻¹ K L⁻ᵀ
-    values = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
+    stiffness = np.asarray(stiffness, dtype=float)
+    mass = np.asarray(mass, dtype=float)
+    try:
+        inverse = _eigvalsh_reduced(mass, np.linalg.cholesky(stiffness))[::-1]     # μ descending
+    except np.linalg.LinAlgError:
+        inverse = None
+    if inverse is not None and inverse[-1] > 0.0:
+        values = 1.0 / inverse
+    else:
+        values = _eigvalsh_reduced(stiffness, np.linalg.cholesky(mass))
     return values if count is None else values[:count]
+
+
+def _eigvalsh_reduced(a: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """Eigenvalues (ascending) of L⁻¹ A L⁻ᵀ for lower-triangular ``lower`` = L."""
+    half = np.linalg.solve(lower, a)                        # L⁻¹ A
+    reduced = np.linalg.solve(lower, half.T)                # L⁻¹ A L⁻ᵀ
+    return np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
