@@ -65,9 +65,10 @@ def output_fields(model: str) -> tuple[str, ...]:
 
 def simulate(params: dict, progress: bool = False) -> dict[str, np.ndarray]:
     """Run one pass described by validated ``params``; the arrays written to the .npz.
-    ``progress``: a progress bar on stderr when it is a terminal (tqdm; quiet otherwise)."""
+    ``progress``: a progress bar on stderr when it is a terminal (tqdm; quiet otherwise,
+    and tqdm, ~25 ms of imports, is then not loaded)."""
     stepper = stepper_from_params(params)
-    if progress:
+    if progress and sys.stderr.isatty():
         from tqdm import tqdm
 
         with tqdm(total=stepper.n_samples, unit="sample", unit_scale=True, desc="vbi-simulate",
