@@ -110,3 +110,12 @@ def test_probe_detects_rclpy():
 def test_references_do_not_import_vbi_ros():
     report = _probe("references", "vbi_ros", extra_path=ROOT / "test")
     assert report["offenders"] == {}, f"test/references.py imports the simulator: {report['offenders']}"
+
+
+def test_the_identifier_schema_comes_without_scipy():
+    """``identifier --help`` and vbi-scan's parameter checks import the identifier's schema
+    only: no scipy (scipy.signal is ~1 s of a process's start).  The node's own import of
+    the streaming identifier does bring it, at start-up rather than at its first hop."""
+    assert _probe("vbi_ros.nodes.identifier_schema", "scipy")["offenders"] == {}
+    assert _probe("vbi_ros.identification.streaming", "scipy")["offenders"] == {
+        "vbi_ros.identification.streaming": ["scipy"]}

@@ -25,22 +25,39 @@ Modules
     construction from the vehicle's IMUs (:class:`SignalBuilder`, :func:`derived_signal`)
     with what the operator knows of the vehicle (:class:`VehicleKnowledge`).
 
-Every public name is importable from this package.
+Every public name is importable from this package (its submodule is imported then).
 """
 from __future__ import annotations
 
-from .config import (
-                     ANALYSIS_SCHEMA,
-                     IDENTIFIER_SCHEMA,
-                     CrossingContext,
-                     IdentifierConfig,
-                     config_from_parameters,
-                     crossing_context,
-)
-from .modes import ModePeak
-from .signals import SIGNALS, SignalBuilder, VehicleKnowledge, derived_signal, position_offset
-from .spectrum import Peak, Spectrum, analyse_crossing, analyse_record, compute_spectrum, find_spectral_peaks
-from .streaming import CrossingEstimate, HopResult, SlidingIdentifier, StreamStats
+import importlib
+
+#: public name -> the submodule that defines it; imported on first use (PEP 562), so
+#: that the parameter schemas (``.config``, what ``identifier --help`` and ``vbi-scan``'s
+#: checks need) come without scipy.signal, whose import is ~1 s of a process's start
+_HOMES = {
+    "config": ("ANALYSIS_SCHEMA", "IDENTIFIER_SCHEMA", "CrossingContext", "IdentifierConfig",
+               "config_from_parameters", "crossing_context"),
+    "modes": ("ModePeak",),
+    "signals": ("SIGNALS", "SignalBuilder", "VehicleKnowledge", "derived_signal", "position_offset"),
+    "spectrum": ("Peak", "Spectrum", "analyse_crossing", "analyse_record", "compute_spectrum",
+                 "find_spectral_peaks"),
+    "streaming": ("CrossingEstimate", "HopResult", "SlidingIdentifier", "StreamStats"),
+}
+_HOME = {name: module for module, names in _HOMES.items() for name in names}
+
+
+def __getattr__(name: str):
+    module = _HOME.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOME))
+
 
 __all__ = [
     "ANALYSIS_SCHEMA",

@@ -24,7 +24,6 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy import signal
 
 from ..params import FloatArrayParameter, Parameter, ParameterError, ParameterSchema
 from . import modes
@@ -47,6 +46,8 @@ WINDOW_CHOICES_HINT = ("a window name accepted by scipy.signal.get_window "
 
 
 def _check_window(values: Mapping[str, Any]) -> None:
+    from scipy import signal  # here: a schema import (--help) needs no scipy.signal (~1 s)
+
     name = values["window"]
     try:
         signal.get_window(name, 16)

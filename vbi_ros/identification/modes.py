@@ -52,7 +52,9 @@ from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
-from scipy import ndimage, signal
+
+# scipy.signal and scipy.ndimage are imported in the functions that use them: .config
+# imports this module for the parameter schemas, which need neither (identifier --help)
 
 __all__ = [
     "FLOOR_MIN_BINS",
@@ -123,6 +125,8 @@ def crossing_rate(speed: float, span: float) -> float:
 def _pair_table(window: str) -> np.ndarray:
     n_samples, pad = 2048, 32
     t = (np.arange(n_samples) + 0.5) / n_samples
+    from scipy import signal
+
     w = signal.get_window(window, n_samples, fftbins=False)
     nfft = pad * n_samples
     offsets = np.fft.fftfreq(nfft, 1.0 / nfft) / pad       # record bins
@@ -171,6 +175,8 @@ def relative_floor_db(freqs: np.ndarray, db: np.ndarray, resolution: float,
         grid = np.arange(lf[0], lf[-1] + step, step)
         g = np.interp(grid, lf, db[pos])
         k = 65
+        from scipy import ndimage
+
         med = ndimage.median_filter(g, size=k, mode="nearest")
         rel = np.interp(lf, grid, med)
         use = relative_halfwidth * freqs[pos] > min_hw
@@ -194,6 +200,8 @@ def running_median_db(db: np.ndarray, df: float, width_hz: float) -> np.ndarray:
     coarse = padded.reshape(m, step).mean(axis=1)
     k = max(3, width // step)
     k += 1 - k % 2
+    from scipy import ndimage
+
     base = ndimage.median_filter(coarse, size=k, mode="nearest")
     if step == 1:
         return base[:n]
@@ -426,6 +434,8 @@ def find_modes(freqs: np.ndarray, db: np.ndarray, floor_db: np.ndarray, *, resol
     (:func:`find_pair_partner`, so a half just under the threshold still centres the pair)
     and absorbs the weaker candidates within ``merge_orders`` × :func:`merge_halfwidth` of
     its centre."""
+    from scipy import signal
+
     merge_orders = MERGE_ORDERS if merge_orders is None else merge_orders
     idx, _ = signal.find_peaks(db)
     if idx.size == 0:

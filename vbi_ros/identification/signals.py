@@ -52,7 +52,6 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy import signal as sps
 
 from ..params import Parameter, ParameterError
 
@@ -209,6 +208,8 @@ def _tyre_compression(force: np.ndarray, stiffness: float, damping: float, dt: f
     started in the steady state δ = F_0/k) and the filter state to carry on with."""
     if damping <= 0.0:
         return force / stiffness, None
+    from scipy import signal as sps
+
     b, a = sps.bilinear([1.0], [damping, stiffness], fs=1.0 / dt)
     if state is None:
         state = sps.lfilter_zi(b, a) * force[0]
