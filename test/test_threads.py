@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from vbi_ros.threads import VARIABLE
+from vbi_ros.threads import USER_VARIABLES
 
 #: imports ``first``, then numpy, and prints the number of threads the process has
 _PROBE = ("import importlib, os, sys; {first}import numpy; numpy.ones(3) @ numpy.ones(3); "
@@ -16,7 +16,9 @@ _PROBE = ("import importlib, os, sys; {first}import numpy; numpy.ones(3) @ numpy
 
 
 def threads_after(first: str, **env) -> int:
-    base = {k: v for k, v in os.environ.items() if k != VARIABLE}
+    # none of this process's counts (a dask LocalCluster made in this process sets them
+    # all in os.environ, for its workers, and leaves them there)
+    base = {k: v for k, v in os.environ.items() if k not in USER_VARIABLES}
     out = subprocess.run([sys.executable, "-c", _PROBE.format(first=first)], env=dict(base, **env),
                          capture_output=True, text=True, check=True, timeout=60)
     return int(out.stdout.split()[-1])
@@ -35,7 +37,8 @@ def test_tools_and_nodes_start_one_blas_thread(first):
     assert threads_after(first) == 1
 
 
-def test_a_count_the_user_set_is_kept():
+@pytest.mark.parametrize("variable", USER_VARIABLES)
+def test_a_count_the_user_set_is_kept(variable):
     if (os.cpu_count() or 1) < 2:
         pytest.skip("one CPU")
-    assert threads_after("import vbi_ros.cli; ", **{VARIABLE: "2"}) == 2
+    assert threads_after("import vbi_ros.cli; ", **{variable: "2"}) == 2

@@ -20,9 +20,14 @@ import os
 
 #: OpenBLAS's thread count, read once when the library loads
 VARIABLE = "OPENBLAS_NUM_THREADS"
+#: every variable OpenBLAS takes its thread count from, first match wins; a user who set
+#: any of them chose a count
+USER_VARIABLES = (VARIABLE, "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
 
 def one_blas_thread() -> None:
     """``OPENBLAS_NUM_THREADS=1`` in this process's environment (and its children's)
-    unless it is set already; no effect once numpy has loaded OpenBLAS."""
-    os.environ.setdefault(VARIABLE, "1")
+    unless one of :data:`USER_VARIABLES` is set already; no effect once numpy has loaded
+    OpenBLAS."""
+    if not any(os.environ.get(name) for name in USER_VARIABLES):
+        os.environ[VARIABLE] = "1"
