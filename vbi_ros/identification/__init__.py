@@ -59,27 +59,4 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_HOME))
 
 
-__all__ = [
-    "ANALYSIS_SCHEMA",
-    "IDENTIFIER_SCHEMA",
-    "CrossingContext",
-    "CrossingEstimate",
-    "HopResult",
-    "IdentifierConfig",
-    "ModePeak",
-    "SIGNALS",
-    "SignalBuilder",
-    "VehicleKnowledge",
-    "derived_signal",
-    "position_offset",
-    "Peak",
-    "SlidingIdentifier",
-    "Spectrum",
-    "StreamStats",
-    "analyse_crossing",
-    "analyse_record",
-    "compute_spectrum",
-    "config_from_parameters",
-    "crossing_context",
-    "find_spectral_peaks",
-]
+__all__ = list(_HOME)
