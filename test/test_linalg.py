@@ -71,7 +71,7 @@ def test_the_meshs_closed_form_frequencies_equal_lapack_on_small_meshes(elements
 
 @pytest.mark.parametrize("elements", [40, 160, 300])
 def test_generalized_eigenvalues_of_the_lowest_modes_to_rounding(elements):
-    """The lowest of a spectrum 10⁵-10⁹ wide (λ_max/λ_1 ~ elements⁴): within 2e-8 of
+    """The lowest of a spectrum 7·10⁷-2·10¹¹ wide (λ_max/λ_1 ~ elements⁴): within 2e-8 of
     the closed form at every mesh up to the dense limit (measured 1.9e-9 at 300
     elements; the standard reduction L⁻¹ K L⁻ᵀ of M = L Lᵀ, what scipy and the code
     before did, misses mode 1 by 8e-7 (numpy) and 2e-6 (scipy.linalg.eigh))."""

@@ -90,7 +90,7 @@ def eigvalsh_generalized(stiffness: np.ndarray, mass: np.ndarray, count: int | N
     A symmetric eigensolver's error is ~ε‖A‖ in every eigenvalue, so the standard
     problem L⁻¹ K L⁻ᵀ of M = L Lᵀ (what LAPACK ``dsygv`` does) gives the lowest modes,
     the ones that matter, a relative error ε λ_max/λ that grows as elements⁴
-    (8·10⁻⁷ for mode 1 of a 300-element beam, 100× its discretisation error).  When K is
+    (8·10⁻⁷ for mode 1 of a 300-element beam, whose discretisation error is 8·10⁻¹²).  When K is
     positive definite too (a supported bridge, a vehicle on tyres) the inverted problem
     M φ = μ K φ, μ = 1/λ, is solved instead (K = L Lᵀ, eigenvalues of L⁻¹ M L⁻ᵀ): the
     lowest modes are its largest μ, accurate to ε relative.  Otherwise (K singular or
