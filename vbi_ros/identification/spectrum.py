@@ -33,6 +33,7 @@
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -57,7 +58,8 @@ class Spectrum:
     ``magnitude`` is the amplitude of the input (a sinusoid of amplitude A reads A);
     ``tilt_db`` is what the whitening differences added (20·log10|2 sin(πf/fs)|^k), so
     the analysed log spectrum is ``magnitude_db + tilt_db``; ``baseline_db`` is the local
-    floor on the magnitude's scale."""
+    floor on the magnitude's scale.  ``magnitude_db`` and ``analysed_db`` are computed on
+    first use and kept (the arrays are not changed after construction)."""
 
     frequencies: np.ndarray  # Hz
     magnitude: np.ndarray    # amplitude, same unit as the input (m/s^2)
@@ -68,11 +70,11 @@ class Spectrum:
     tilt_db: np.ndarray = field(repr=False, default=None)
     sample_rate: float = math.nan
 
-    @property
+    @functools.cached_property
     def magnitude_db(self) -> np.ndarray:
         return 20.0 * np.log10(np.maximum(self.magnitude, _TINY))
 
-    @property
+    @functools.cached_property
     def analysed_db(self) -> np.ndarray:
         """The log spectrum the peaks are found in (whitened)."""
         return self.magnitude_db if self.tilt_db is None else self.magnitude_db + self.tilt_db
