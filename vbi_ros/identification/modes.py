@@ -129,12 +129,12 @@ def _pair_table(window: str) -> np.ndarray:
 
     w = signal.get_window(window, n_samples, fftbins=False)
     nfft = pad * n_samples
-    offsets = np.fft.fftfreq(nfft, 1.0 / nfft) / pad       # record bins
+    offsets = np.arange(nfft // 2 + 1) / pad               # record bins ≥ 0: what rfft gives
     table = np.zeros(_PAIR_TABLE_MODES + 1)
     for n in range(1, _PAIR_TABLE_MODES + 1):
-        mag = np.abs(np.fft.fft(w * np.sin(n * np.pi * t), nfft))
-        sel = (offsets >= 0.0) & (offsets <= n / 2.0 + 3.0)
-        table[n] = float(offsets[sel][np.argmax(mag[sel])])
+        top = int(np.searchsorted(offsets, n / 2.0 + 3.0, side="right"))
+        mag = np.abs(np.fft.rfft(w * np.sin(n * np.pi * t), nfft)[:top])
+        table[n] = float(offsets[np.argmax(mag)])
     return table
 
 
