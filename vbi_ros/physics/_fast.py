@@ -39,7 +39,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._compile import compiler_available, inline, njit, njit_contract, use_compiler
+from ._compile import compiler_available, use_compiler
+from ._compile import inline as _inline
+from ._compile import njit as _njit
+from ._compile import njit_contract as _njit_contract
 
 __all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
            "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
@@ -156,11 +159,6 @@ def start_compiler() -> None:
     except (ImportError, AttributeError):  # pragma: no cover
         pass
 
-
-#: the decorators of this module's kernels (:mod:`._compile`)
-_njit = njit
-_njit_contract = njit_contract
-_inline = inline
 
 # ------------------------------------------------------------------ the sine modes
 # sin(iθ), cos(iθ) for i = 1 … count: the phasor e^{iθ} raised by rotation,

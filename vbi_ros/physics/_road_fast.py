@@ -19,9 +19,9 @@ iteration starts (to rounding).
   tile polynomial; a position whose iteration leaves its bracket, meets F'' >= 0 or does
   not converge is flagged for the (vectorised numpy) golden-section refinement.
 
-Compiled with ``numba.njit(cache=True)`` through :func:`._fast._njit` (plain Python, slow
+Compiled with ``numba.njit(cache=True)`` through :func:`._compile.njit` (plain Python, slow
 but the same arithmetic, when numba is missing); the concave envelope's Newton iteration
-with floating-point contraction (:func:`._fast._njit_contract`: fused multiply-adds halve
+with floating-point contraction (:func:`._compile.njit_contract`: fused multiply-adds halve
 the latency of its Horner chains).
 """
 from __future__ import annotations

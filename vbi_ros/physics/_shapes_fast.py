@@ -10,7 +10,7 @@ The undamaged modal bridge's sines (``sine_contact_shapes``, ``sine_multiples``)
 
 Positions off the deck (or DOFs that are constrained) get the ground index and zero
 weight (:class:`~vbi_ros.physics.bridge.BridgeModel`).  Compiled with
-``numba.njit(cache=True)`` through :func:`._fast._njit` (plain Python, slow but the same
+``numba.njit(cache=True)`` through :func:`._compile.njit` (plain Python, slow but the same
 arithmetic, when numba is missing).
 """
 from __future__ import annotations
