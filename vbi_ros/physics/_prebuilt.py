@@ -124,20 +124,22 @@ def _compiled(spec: dict) -> tuple:
     return (kind,)
 
 
-def loaded() -> bool:
-    """True if a prebuilt module for these sources is in use in this process."""
+def _loaded_table() -> dict:
+    """The table of this process, loaded on first use (:func:`_load`)."""
     global _table
     if _table is None:
         _table = _load()
-    return bool(_table)
+    return _table
+
+
+def loaded() -> bool:
+    """True if a prebuilt module for these sources is in use in this process."""
+    return bool(_loaded_table())
 
 
 def functions_of(py_func: Callable) -> list[tuple[Callable, tuple]]:
     """The prebuilt functions of kernel ``py_func`` with their argument specs ([] if none)."""
-    global _table
-    if _table is None:
-        _table = _load()
-    return list(_table.get((py_func.__module__, py_func.__name__), ()))
+    return list(_loaded_table().get((py_func.__module__, py_func.__name__), ()))
 
 
 def choose(functions: list[tuple[Callable, tuple]], args: tuple) -> Callable | None:
@@ -193,7 +195,7 @@ def _spec_of(ty) -> dict | None:
     from numba.core import types
 
     if isinstance(ty, types.Array):
-        return {"kind": "array", "dtype": np.dtype(str(ty.dtype) if str(ty.dtype) != "bool" else "bool").name,
+        return {"kind": "array", "dtype": np.dtype(str(ty.dtype)).name,
                 "ndim": ty.ndim, "layout": ty.layout, "mutable": bool(ty.mutable)}
     if isinstance(ty, types.Boolean):
         return {"kind": "bool"}
