@@ -252,14 +252,21 @@ def publish(node, ex, pub, samples, speed=2.0, burst=20, rate=1000.0):
                 time.sleep(ahead)
 
 
+def _wait_for_identifier(ex, proc, on_graph, timeout):
+    """Spin until ``on_graph()`` or the identifier process ended; it must be alive, then
+    discovery gets 0.5 s to settle on the node's side too."""
+    assert spin_until(ex, lambda: on_graph() or not proc.alive(), timeout) and proc.alive(), (
+        f"identifier did not come up:\n{proc.output()[1]}")
+    spin_until(ex, lambda: False, 0.5)
+
+
 def wait_connected(node, ex, pub, proc, timeout=START_TIMEOUT):
     """Until the *identifier's* subscription matched ``pub`` (a subscription count alone can be
     a process of an earlier test that the graph still lists)."""
     def matched():
         names = {i.node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)}
-        return ("identifier" in names and pub.get_subscription_count() > 0) or not proc.alive()
-    assert spin_until(ex, matched, timeout) and proc.alive(), f"identifier did not come up:\n{proc.output()[1]}"
-    spin_until(ex, lambda: False, 0.5)     # let discovery settle on the node's side too
+        return "identifier" in names and pub.get_subscription_count() > 0
+    _wait_for_identifier(ex, proc, matched, timeout)
 
 
 def wait_publishing_to(node, ex, collector, proc, timeout=START_TIMEOUT):
@@ -268,12 +275,8 @@ def wait_publishing_to(node, ex, collector, proc, timeout=START_TIMEOUT):
     crossing of a fast-starting simulator, 1.5 s after the identifier came up, was lost
     once on a loaded machine)."""
     topic = collector.sub.topic_name
-
-    def found():
-        names = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
-        return "identifier" in names or not proc.alive()
-    assert spin_until(ex, found, timeout) and proc.alive(), f"identifier did not come up:\n{proc.output()[1]}"
-    spin_until(ex, lambda: False, 0.5)     # let discovery settle on the node's side too
+    _wait_for_identifier(ex, proc, lambda: "identifier" in {
+        i.node_name for i in node.get_publishers_info_by_topic(topic)}, timeout)
 
 
 def assert_tones(found, tones, rel=2e-3):
