@@ -199,7 +199,7 @@ def whole_run_tables(base, quick: bool) -> None:
     res = subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(ROOT / "config/paper.yaml")],
                          capture_output=True, text=True, cwd=ROOT, check=True)
     t = json.loads(res.stdout.strip().splitlines()[-1])
-    print(f"{'imports (numpy, scipy, yaml; no numba)':>44} {1e3 * t['imports']:8.1f} ms")
+    print(f"{'imports (numpy, yaml; no scipy, no numba)':>44} {1e3 * t['imports']:8.1f} ms")
     print(f"{'first simulate() (kernels start-up)':>44} {1e3 * t['first']:8.1f} ms "
           f"(real-time factor {sim / t['first']:.0f})")
     print(f"{'second simulate() in that process':>44} {1e3 * t['second']:8.1f} ms "

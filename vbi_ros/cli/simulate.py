@@ -72,7 +72,7 @@ def simulate(params: dict, progress: bool = False) -> dict[str, np.ndarray]:
         from tqdm import tqdm
 
         with tqdm(total=stepper.n_samples, unit="sample", unit_scale=True, desc="vbi-simulate",
-                  disable=None, leave=False, file=sys.stderr) as bar:
+                  leave=False, file=sys.stderr) as bar:
             result = stepper.run(progress=bar.update)
             bar.refresh()   # draw the final count even when the run beat tqdm's refresh interval
     else:

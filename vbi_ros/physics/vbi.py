@@ -193,7 +193,9 @@ def resolved_method(method: str) -> str:
 
 
 def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
-    """The block-diagonal matrix of 2-D ``blocks`` (float64; the block itself when one)."""
+    """The block-diagonal matrix of 2-D ``blocks`` (float64; the block itself when one):
+    ``scipy.linalg.block_diag``, which a run would otherwise import (0.2-0.3 s) for this
+    alone (physics/linalg.py)."""
     if len(blocks) == 1:
         return np.array(blocks[0], dtype=float, ndmin=2)
     blocks = [np.array(b, dtype=float, ndmin=2) for b in blocks]
