@@ -274,7 +274,9 @@ def test_cli_writes_the_specified_arrays(tmp_path):
     if timing.group(4) is not None:
         startup, without = float(timing.group(5)), float(timing.group(6))
         assert 0.0 < startup < wall
-        assert without == pytest.approx(sim / (wall - startup), rel=0.02, abs=0.6)
+        # both printed to 1 ms: their difference (13 ms in a fresh clone's CI, where the
+        # prebuilt module's load passed the 10 ms reporting limit) carries up to 1 ms
+        assert without == pytest.approx(sim / (wall - startup), rel=0.02 + 0.001 / (wall - startup), abs=0.6)
     n = int(np.floor(30.0 / 10.0 / 1e-3 + 1e-9)) + 1
     for name in ("t", "x_center", "x_contact", "wheel_lift", "body_disp", "body_acc", "axle_disp",
                  "axle_acc", "contact_force", "bridge_mid_disp", "bridge_mid_acc"):
