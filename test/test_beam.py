@@ -54,7 +54,7 @@ def test_shape_functions_interpolate_cubic_exactly():
 
 
 def test_contact_tables_are_the_shape_functions_of_each_element():
-    """Bridge.contact_shapes (compiled, physics/_shapes_fast.py) at positions on and off
+    """Bridge.contact_shapes (compiled, physics/_fast.py) at positions on and off
     the deck, on nodes and in a damaged (non-uniform) mesh: for each position the element
     holding it, hermite_shape_functions at its local coordinate on that element's 4 DOFs,
     bit for bit; the pinned supports' w-DOFs and positions off the deck point at the

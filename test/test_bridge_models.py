@@ -71,7 +71,7 @@ def test_undamaged_modal_bridge_is_the_sine_series():
 
 def test_mode_shapes_of_many_modes_are_the_sines():
     """The shapes of the most modes a bridge may keep (the tables are built by rotating
-    phasors, physics/_shapes_fast.py) against numpy's sin and cos of the same arguments,
+    phasors, physics/_fast.py) against numpy's sin and cos of the same arguments,
     within the arguments' own rounding (|k x| up to 200π: ~1e-13)."""
     from vbi_ros.physics.modal import MAX_MODES
 

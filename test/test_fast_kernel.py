@@ -29,6 +29,8 @@ from references import SineProfile  # noqa: E402
 from vbi_ros.physics._fast import (  # noqa: E402
     advance_steps,
     fast_available,
+    sample_columns,
+    sample_row,
     sbmv_upper,
     stepper_tables,
     unit_factor,
@@ -310,6 +312,35 @@ def test_damaged_fe_bridge_wheel_model():
                       substeps=2, vehicle_model="wheel_two_mass")
     assert np.abs(st.moment_offset).max() > 1e-3          # the contact moment is at work
     check(st)
+
+
+def test_fe_shapes_evaluated_in_the_step():
+    """The finite element bridge on the compiled path makes no contact tables: the step
+    locates each contact point in its element and evaluates the Hermitian shapes there
+    (uniform and conforming meshes).  The step's shapes are the tables' bits: the sample
+    row from them equals the one from the tables at the start (off the deck), on it and
+    at the end; the crossings above compare the compiled step with the numpy path."""
+    from vbi_ros.physics.bridge import DamageZone
+
+    for b in (Bridge(30.0, 27.5e9, 0.175, 1000.0, 40, 0.02),
+              Bridge(30.0, 27.5e9, 0.175, 1000.0, 40, 0.02, damage=(DamageZone(7.1, 9.4, 0.5),))):
+        veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, 0.2, 0.3, 5.0, -2.0)
+        fast = VbiStepper(b, veh, SineProfile(0.001, 2.0), time_step=1e-3, duration=8.0, method="fast")
+        args = stepper_tables(fast)
+        assert fast._shapes_in_step and fast._shape_tables is None and args.hermite_shapes
+        assert args.N.shape == (1, 1, 4) and args.nodes.shape == b.nodes.shape
+        assert (args.element_length > 0.0) == b.uniform
+        tables = [a[:, None, :].copy() for a in b.contact_shapes(fast._contact_x.ravel())]
+        tabled = args._replace(hermite_shapes=False, dofs=tables[0], N=tables[1], N1=tables[2], N2=tables[3])
+        fast.run(max_samples=4000)
+        state = kernel_state(fast)
+        mid = np.ascontiguousarray(fast._mid[0], dtype=np.int64), np.ascontiguousarray(fast._mid[1])
+        for k in (0, 1, 2000, 4000, 5999, fast.n_steps):
+            row = np.empty(sample_columns(fast.scan.n_dofs, fast.scan.n_contacts))
+            ref = np.empty_like(row)
+            sample_row(k, *state, *mid, row, args)
+            sample_row(k, *state, *mid, ref, tabled)
+            assert np.array_equal(row, ref) and np.any(row[-3:] != 0.0)
 
 
 def test_substeps_and_single_call():

@@ -83,7 +83,7 @@ def test_the_listing_names_every_export_and_only_known_types(prebuilt_module):
     # the step of each bridge class, the road, envelope and shape kernels a run calls
     for entry in [("_fast", "_run_band3"), ("_fast", "_run_diagonal"), ("_fast", "_run_sine"),
                   ("_fast", "sample_row"), ("_fast", "sosfilt_row"), ("_road_fast", "harmonic_derivatives"),
-                  ("_road_fast", "envelope_concave"), ("_shapes_fast", "hermite_contact_shapes")]:
+                  ("_road_fast", "envelope_concave"), ("_fast", "hermite_contact_shapes")]:
         assert entry in exported, entry
     assert exported <= set(_prebuilt.ENTRY_POINTS)
 
@@ -148,7 +148,7 @@ def test_the_switch_turns_the_prebuilt_module_off(prebuilt_module):
 
 
 def test_importing_the_kernels_brings_up_no_compiler():
-    code = ("import sys; import vbi_ros.physics._fast, vbi_ros.physics._road_fast, vbi_ros.physics._shapes_fast; "
+    code = ("import sys; import vbi_ros.physics._fast, vbi_ros.physics._road_fast; "
             "from vbi_ros.physics import _compile; print('numba' in sys.modules, _compile.compiler_started())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr

@@ -68,7 +68,7 @@ def compiled_kernels() -> list[str]:
     """``module.function`` of every numba kernel of vbi_ros.physics compiled (or loaded
     from the cache) in this process so far."""
     names = []
-    for module in ("vbi_ros.physics._fast", "vbi_ros.physics._road_fast", "vbi_ros.physics._shapes_fast"):
+    for module in ("vbi_ros.physics._fast", "vbi_ros.physics._road_fast"):
         mod = sys.modules.get(module)
         if mod is None:
             continue

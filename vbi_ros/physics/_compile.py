@@ -1,4 +1,4 @@
-"""How the compiled kernels of :mod:`._fast`, :mod:`._road_fast` and :mod:`._shapes_fast`
+"""How the compiled kernels of :mod:`._fast` and :mod:`._road_fast`
 are compiled: numba, brought up only when a kernel is first called, or a prebuilt module.
 
 The kernel modules decorate their functions with :func:`njit`, :func:`njit_contract` and

@@ -17,6 +17,9 @@ from the shape: 3 for the finite element bridge, 0 for the diagonal modal one):
 * :func:`sine_multiples`, :func:`sine_contact_shapes` — sin(iθ), cos(iθ) by rotation and
   the undamaged modal bridge's contact tables from them; the step itself evaluates the
   same rows at the contact point instead of reading tables (``StepperTables.sine_shapes``);
+* :func:`hermite_values`, :func:`hermite_contact_shapes` — the
+  finite element bridge's Hermitian shapes at a deck position and its contact tables; the
+  step evaluates them at the contact point (``StepperTables.hermite_shapes``);
 * :func:`sample_row` — the sensor quantities of the current state (every method uses it);
 * :func:`advance_steps` — ``count`` internal steps of ``VbiStepper._step``, and
   :func:`record_samples` — whole sensor periods of steps, recording a sample after each:
@@ -46,7 +49,8 @@ from ._compile import njit_contract as _njit_contract
 
 __all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
            "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
-           "unit_solve2", "sine_multiples", "sine_contact_shapes", "MODE_BLOCK"]
+           "unit_solve2", "sine_multiples", "sine_contact_shapes", "MODE_BLOCK", "hermite_values",
+           "hermite_contact_shapes"]
 
 
 class StepperTables(NamedTuple):
@@ -68,7 +72,11 @@ class StepperTables(NamedTuple):
     evaluates φ_i = sin(iπx̄/L) and its derivatives at ``contact_x`` itself
     (:func:`_sine_step`, the arithmetic of :func:`sine_contact_shapes`) and ``dofs``,
     ``N``, ``N1``, ``N2`` are (1, r, width) placeholders: a crossing's tables of every
-    mode would be tens of MB to write and read.
+    mode would be tens of MB to write and read.  With ``hermite_shapes`` (the finite
+    element bridge, always) the same for its Hermitian elements (:func:`_hermite_step`,
+    the functions of :func:`hermite_contact_shapes`): ``element_length`` l_e of the
+    uniform mesh or 0, ``nodes`` float64 the node positions (m), ``free_index`` int64 the
+    free index of each nodal DOF (< 0 constrained); empty for other bridges.
 
     Constants: Newmark ``a0``…``a5``.  Per contact: ``speed`` v_j, ``static_load`` W_j,
     ``direct`` (r, 3) the diagonals of Ψ_k, Ψ_c, Ψ_m.  Vehicles, with the effective
@@ -106,6 +114,10 @@ class StepperTables(NamedTuple):
     lift_curvature: np.ndarray
     contact_x: np.ndarray
     sine_shapes: bool
+    hermite_shapes: bool
+    element_length: float
+    nodes: np.ndarray
+    free_index: np.ndarray
     bridge_length: float
     a0: float
     a1: float
@@ -235,12 +247,116 @@ def sine_contact_shapes(x, length, dofs, shape, slope, curvature):
 
 
 @_inline
-def _sine_step(k, contact_x, length, dofs, N, N1, N2):
+def _sine_step(k, row, contact_x, length, dofs, N, N1, N2):
     """The sine modes' DOFs and {N}, {N'}, {N''} of every contact at internal step k
-    (positions ``contact_x[k]``, span ``length``) into row 0 of the (1, r, modes) arrays
-    ``dofs``, ``N``, ``N1``, ``N2``: what the tables' row k would hold."""
+    (positions ``contact_x[k]``, span ``length``) into row ``row`` of the (·, r, modes)
+    arrays ``dofs``, ``N``, ``N1``, ``N2``: what the tables' row k would hold."""
     for j in range(dofs.shape[1]):
-        _sine_row(contact_x[k, j], length, 0, j, dofs, N, N1, N2)
+        _sine_row(contact_x[k, j], length, row, j, dofs, N, N1, N2)
+
+
+# ------------------------------------------------------------------ the Hermitian elements
+# The finite element bridge's {N}, {N'}, {N''} at a deck position: the position located in
+# its element as ``Bridge._locate`` does, then the cubic Hermitian functions of
+# :func:`vbi_ros.physics.beam.hermite_shape_functions`.  The step evaluates them at its
+# contact points (``StepperTables.hermite_shapes``) instead of reading tables of a whole
+# crossing (128 bytes per step and contact); the tables, where the numpy paths need them,
+# come from the same functions.  The arithmetic that contraction could change (a product
+# followed by a sum) is in functions of scalars compiled on their own, not inlined: the
+# step allows contraction and the tables do not, and a value must be the same bits in
+# both.  (An array passed to a function that is not inlined costs two atomic reference
+# counts per call: the location is inlined.)
+
+
+@_njit
+def _uniform_coordinate(x, e, l):
+    """ξ = (x − e·l)/l of position x (m) in element e of a uniform mesh of elements l (m)."""
+    return (x - e * l) / l
+
+
+@_njit
+def hermite_values(x, l):
+    """((N_i, N_i', N_i'') for i = 0 … 3) at local coordinate x = ξ of an element of length
+    l (m), DOFs [w_1, θ_1, w_2, θ_2]: the expressions of ``hermite_shape_functions``."""
+    x2 = x * x
+    x3 = x2 * x
+    n0 = 1 - 3 * x2 + 2 * x3
+    n1 = l * (x - 2 * x2 + x3)
+    n2 = 3 * x2 - 2 * x3
+    n3 = l * (x3 - x2)
+    s0 = (6 * x2 - 6 * x) / l
+    s1 = 1 - 4 * x + 3 * x2
+    s2 = (6 * x - 6 * x2) / l
+    s3 = 3 * x2 - 2 * x
+    ll = l * l
+    c0 = (12 * x - 6) / ll
+    c1 = (6 * x - 4) / l
+    c2 = (6 - 12 * x) / ll
+    c3 = (6 * x - 2) / l
+    return (n0, s0, c0), (n1, s1, c1), (n2, s2, c2), (n3, s3, c3)
+
+
+@_inline
+def _hermite_step(k, row, contact_x, length, element_length, nodes, free_index, ground, dofs, N, N1, N2):
+    """The finite element bridge's contact DOFs and {N}, {N'}, {N''} of every contact at
+    internal step k (positions x = ``contact_x[k]``) into row ``row`` of the (·, r, 4)
+    arrays ``dofs``, ``N``, ``N1``, ``N2``: what the tables' row k would hold.
+
+    Each position is located as ``Bridge._locate`` does (a node belongs to the element on
+    its right, the last node to the last element): ``element_length`` l > 0, the uniform
+    mesh, e = ⌊x/l⌋ clipped and ξ = (x − e·l)/l; 0, the mesh of ``nodes``, e the last node
+    ≤ x (clipped) and ξ = (x − x_e)/(x_{e+1} − x_e); ξ clipped to [0, 1].  Then
+    :func:`hermite_values` on the element's DOFs ``free_index[2e … 2e+3]``; a constrained
+    DOF (< 0) or a position off the deck of span ``length`` gets index ``ground`` and zero
+    weight.  One level of inlining, no inlined helper below it (each level that takes
+    arrays costs reference counts per call in compiled code)."""
+    last = nodes.shape[0] - 2
+    for j in range(dofs.shape[1]):
+        x = contact_x[k, j]
+        on = x >= 0.0 and x <= length
+        if element_length > 0.0:
+            e = min(max(int(x / element_length), 0), last)
+            l = element_length
+            xi = _uniform_coordinate(x, e, l)
+        else:
+            lo = 0
+            hi = nodes.shape[0]
+            while lo < hi:            # searchsorted(nodes, x, side="right")
+                mid = (lo + hi) // 2
+                if nodes[mid] <= x:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            e = min(max(lo - 1, 0), last)
+            l = nodes[e + 1] - nodes[e]
+            xi = (x - nodes[e]) / l
+        values = hermite_values(min(max(xi, 0.0), 1.0), l)
+        for i in range(4):
+            d = free_index[2 * e + i]
+            if d < 0 or not on:
+                dofs[row, j, i] = ground
+                N[row, j, i] = 0.0
+                N1[row, j, i] = 0.0
+                N2[row, j, i] = 0.0
+            else:
+                dofs[row, j, i] = d
+                N[row, j, i] = values[i][0]
+                N1[row, j, i] = values[i][1]
+                N2[row, j, i] = values[i][2]
+
+
+@_njit
+def hermite_contact_shapes(x, length, element_length, nodes, free_index, ground, dofs, shape, slope, curvature):
+    """The finite element bridge's contact tables at deck positions x (m), each (len(x), 4):
+    ``dofs`` the free index of the 4 DOFs [w_1, θ_1, w_2, θ_2] of each position's element,
+    ``shape``, ``slope``, ``curvature`` {N}, {N'}, {N''} there (:func:`_hermite_step`, the
+    same functions the step evaluates)."""
+    n = x.shape[0]
+    x2 = x.reshape(n, 1)
+    d3, s3 = dofs.reshape(n, 1, 4), shape.reshape(n, 1, 4)
+    sl3, c3 = slope.reshape(n, 1, 4), curvature.reshape(n, 1, 4)
+    for k in range(n):
+        _hermite_step(k, k, x2, length, element_length, nodes, free_index, ground, d3, s3, sl3, c3)
 
 
 # ------------------------------------------------------------------ banded BLAS/LAPACK
@@ -427,7 +543,8 @@ def _check(count, k_start, state, u, vel, acc, t):
     n = t.mass.shape[1]
     r = t.dofs.shape[1]
     m = t.mass_response.shape[0]
-    if t.contact_x.shape != t.lift.shape or (not t.sine_shapes and t.dofs.shape[0] != t.lift.shape[0]):
+    in_step = t.sine_shapes or t.hermite_shapes
+    if t.contact_x.shape != t.lift.shape or (not in_step and t.dofs.shape[0] != t.lift.shape[0]):
         raise ValueError("advance_steps: contact tables of different lengths")
     if t.damping.shape != t.mass.shape or t.keff_chol.shape != t.mass.shape or t.unit_factor.shape != t.mass.shape \
             or t.pivot_inverse.shape[0] != n:
@@ -478,47 +595,57 @@ def advance_steps(k_start, count, state, u, vel, acc, t):
          _NO_FILTER)
 
 
+#: where :func:`_advance` takes each step's contact shapes from (a compile-time constant):
+#: the tables, the sine modes evaluated in the step, the Hermitian elements evaluated in it
+TABLE_SHAPES, SINE_SHAPES, HERMITE_SHAPES = 0, 1, 2
+
+
 def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """``n_samples`` × ``substeps`` steps from ``k_start`` in one compiled call (the work
     arrays made once), a :func:`sample_row` into ``out[i]`` after sample i if ``record``.
 
-    One compiled function per bandwidth class: 3 (finite elements) and 0 (modal, with
-    its contact shapes from tables or, ``t.sine_shapes``, evaluated in the step) with
-    the bandwidth and the shapes' source as constants (the band loops unroll, the other
-    source's code is not compiled in), any other bandwidth as a run-time value; chosen
-    here, in Python, so that a run compiles only the class it uses."""
+    One compiled function per bandwidth class: 3 (finite elements, the Hermitian shapes
+    evaluated in the step, ``t.hermite_shapes``) and 0 (modal, with its contact shapes
+    from tables or, ``t.sine_shapes``, evaluated in the step) with the bandwidth and the
+    shapes' source as constants (the band loops unroll, the other sources' code is not
+    compiled in), any other bandwidth, or tables, as a run-time value; chosen here, in
+    Python, so that a run compiles only the class it uses."""
     ku = t.mass.shape[0] - 1
     if ku == 0:
         run = _run_sine if t.sine_shapes else _run_diagonal
     else:
-        run = _run_band3 if ku == 3 else _run_band
+        run = _run_band3 if ku == 3 and t.hermite_shapes else _run_band
     run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt)
 
 
 @_njit_contract
 def _run_band3(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
-    """:func:`_run` for half-bandwidth 3 (the finite element bridge)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3, False)
+    """:func:`_run` for the finite element bridge: half-bandwidth 3, its Hermitian shapes
+    evaluated in the step."""
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3,
+             HERMITE_SHAPES)
 
 
 @_njit_contract
 def _run_diagonal(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for a diagonal bridge with contact tables (the damaged modal one)."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0, False)
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0,
+             TABLE_SHAPES)
 
 
 @_njit_contract
 def _run_sine(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
     """:func:`_run` for the bridge of sine modes (the undamaged modal one): diagonal, its
     shapes evaluated in the step."""
-    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0, True)
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0,
+             SINE_SHAPES)
 
 
 @_njit_contract
 def _run_band(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
-    """:func:`_run` for any other half-bandwidth (a run-time value)."""
+    """:func:`_run` for any other half-bandwidth (a run-time value) or contact tables."""
     _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt,
-             t.mass.shape[0] - 1, False)
+             t.mass.shape[0] - 1, TABLE_SHAPES)
 
 
 @_inline
@@ -662,22 +789,24 @@ def _woodbury(na, active, k1, y, sol, vbar, velocity_shift, c, cw, nq, ky, kw, c
 
 
 @_inline
-def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, ku, sine):
+def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, ku, shapes):
     """The body of :func:`_run` for half-bandwidth ``ku``: the steps of
     :func:`advance_steps` (no array is made or sliced per step: in compiled code each
     new array view costs atomic reference counts, and a call that passes ``t`` one per
     array in it).  The contact shapes of step k1 are row ``ks`` of ``dofs``, ``N``,
-    ``N1``, ``N2``: row k1 of the tables, or (``sine``, a constant) row 0 of one-step
-    arrays that :func:`_sine_step` fills."""
+    ``N1``, ``N2``: row k1 of the tables (``shapes`` = TABLE_SHAPES, a constant), or row 0
+    or 1 of two-row arrays that :func:`_sine_step` (SINE_SHAPES) or :func:`_hermite_step`
+    (HERMITE_SHAPES) fills, the next step's before this step's solve."""
     mass, damping, vf, pinv = t.mass, t.damping, t.unit_factor, t.pivot_inverse
     moment_offset, contact_x, length = t.moment_offset, t.contact_x, t.bridge_length
     r = t.dofs.shape[1]
     width = t.dofs.shape[2]
-    if sine:
-        dofs, N, N1, N2 = (np.empty((1, r, width), np.int64), np.empty((1, r, width)), np.empty((1, r, width)),
-                           np.empty((1, r, width)))
+    if shapes != TABLE_SHAPES:      # two rows: this step's shapes, and the next step's
+        dofs, N, N1, N2 = (np.empty((2, r, width), np.int64), np.empty((2, r, width)), np.empty((2, r, width)),
+                           np.empty((2, r, width)))
     else:
         dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
+    element_length, nodes, free_index = t.element_length, t.nodes, t.free_index
     on_bridge, lift, lift_slope, lift_curvature = t.on_bridge, t.lift, t.lift_slope, t.lift_curvature
     a0, a1, a2, a3, a4, a5 = t.a0, t.a1, t.a2, t.a3, t.a4, t.a5
     speed, weight, direct, coupling, response = t.speed, t.static_load, t.direct, t.coupling, t.response
@@ -709,15 +838,21 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     fsos, fstate, fcolumns = filt.sos, filt.state, filt.columns
     scan_dofs, scan_contacts = t.scan_dofs, t.scan_contacts
     k1 = k_start
+    ks = 1                           # the in-step shapes' row of step k1 (0 and 1 alternate)
+    if n_samples * substeps > 0:     # the first step's shapes (each later step's come ahead)
+        if shapes == SINE_SHAPES:
+            _sine_step(k_start + 1, 0, contact_x, length, dofs, N, N1, N2)
+        elif shapes == HERMITE_SHAPES:
+            _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index, n, dofs, N, N1, N2)
+    last_element = nodes.shape[0] - 2
     for sample in range(n_samples):
         row = out[sample] if record else out[0]
         for sub in range(substeps):
             k1 += 1
-            if sine:
-                _sine_step(k1, contact_x, length, dofs, N, N1, N2)
-                ks = 0
-            else:
+            if shapes == TABLE_SHAPES:
                 ks = k1
+            else:
+                ks = 1 - ks
             # rhs = [m_b](abar - mass_shift vbar) (+ damping_scale D vbar): the two dsbmv calls,
             # fused row by row (row j of the second only adds to row j of the first)
             if has_damping:
@@ -761,6 +896,46 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 for i in range(m):
                     s += phi[j, i] * zh[i] - force_damping[j, i] * vz[i]
                 c[j] = s
+            # the next step's shapes, in the shadow of this step's solve (they do not
+            # depend on the state).  The Hermitian ones are :func:`_hermite_step` written
+            # out here: through an inlined helper that takes arrays they cost 2-6 times
+            # as much (reference counts per call).  The same functions, the same bits.
+            if shapes == SINE_SHAPES and k1 + 1 < contact_x.shape[0]:
+                _sine_step(k1 + 1, 1 - ks, contact_x, length, dofs, N, N1, N2)
+            elif shapes == HERMITE_SHAPES and k1 + 1 < contact_x.shape[0]:
+                nr = 1 - ks
+                for j in range(r):
+                    x = contact_x[k1 + 1, j]
+                    if element_length > 0.0:
+                        e = min(max(int(x / element_length), 0), last_element)
+                        le = element_length
+                        xi = _uniform_coordinate(x, e, le)
+                    else:
+                        lo = 0
+                        hi = last_element + 2
+                        while lo < hi:
+                            mid = (lo + hi) // 2
+                            if nodes[mid] <= x:
+                                lo = mid + 1
+                            else:
+                                hi = mid
+                        e = min(max(lo - 1, 0), last_element)
+                        le = nodes[e + 1] - nodes[e]
+                        xi = (x - nodes[e]) / le
+                    values = hermite_values(min(max(xi, 0.0), 1.0), le)
+                    on = x >= 0.0 and x <= length
+                    for i in range(4):
+                        d = free_index[2 * e + i]
+                        if d < 0 or not on:
+                            dofs[nr, j, i] = n
+                            N[nr, j, i] = 0.0
+                            N1[nr, j, i] = 0.0
+                            N2[nr, j, i] = 0.0
+                        else:
+                            dofs[nr, j, i] = d
+                            N[nr, j, i] = values[i][0]
+                            N1[nr, j, i] = values[i][1]
+                            N2[nr, j, i] = values[i][2]
             if na == 0:
                 _unit_solve(vf, pinv, y, ku)
             elif na == 1:   # one contact on the deck (the paper's case): Sherman-Morrison
@@ -907,26 +1082,34 @@ def stepper_tables(stepper) -> StepperTables:
     c = np.ascontiguousarray
     f64 = np.float64
     vf, pinv = unit_factor(s._keff_chol)
-    sine = bool(s._shapes_in_step)
-    if sine:        # placeholders: the step evaluates the sines (StepperTables)
-        r, width = s._contact_x.shape[1], s.bridge.contact_width
+    b = s.bridge
+    sine = bool(s._shapes_in_step) and bool(getattr(b, "sine_modes", False))
+    hermite = bool(getattr(b, "hermite_elements", False))
+    if sine or hermite:     # placeholders: the step evaluates the shapes (StepperTables)
+        r, width = s._contact_x.shape[1], b.contact_width
         dofs, N, N1, N2 = np.zeros((1, r, width), np.int64), *(np.zeros((1, r, width)) for _ in range(3))
     else:
         dofs, N, N1, N2 = s._dofs, s._N, s._N1, s._N2
+    if hermite:
+        element_length = float(b.element_length) if b.uniform else 0.0
+        nodes, free_index = c(b.nodes, dtype=f64), c(b.free_index, dtype=np.int64)
+    else:
+        element_length, nodes, free_index = 0.0, np.zeros(0), np.zeros(0, np.int64)
     return StepperTables(
         dofs=c(dofs, dtype=np.int64), N=c(N, dtype=f64), N1=c(N1, dtype=f64),
         N2=c(N2, dtype=f64), moment_offset=c(s.moment_offset, dtype=f64),
         on_bridge=c(s._on_bridge, dtype=np.bool_),
         lift=c(s.lift, dtype=f64), lift_slope=c(s.lift_slope, dtype=f64),
         lift_curvature=c(s.lift_curvature, dtype=f64), contact_x=c(s._contact_x, dtype=f64),
-        sine_shapes=sine, bridge_length=float(s.bridge.length),
+        sine_shapes=sine, hermite_shapes=hermite, element_length=element_length, nodes=nodes,
+        free_index=free_index, bridge_length=float(b.length),
         a0=float(s.a0), a1=float(s.a1), a2=float(s.a2), a3=float(s.a3), a4=float(s.a4), a5=float(s.a5),
         speed=c(s._speed, dtype=f64), static_load=c(s._weight, dtype=f64), direct=c(s._direct, dtype=f64),
         mass_response=c(s._ainv @ s._mass_z, dtype=f64), damping_response=c(s._ainv @ s._damping_z, dtype=f64),
         response=c(s._response, dtype=f64), force_stiffness=c(s._force_stiffness, dtype=f64),
         force_damping=c(s._force_damping, dtype=f64), phi=c(s._phi, dtype=f64),
         coupling=c(s._coupling, dtype=f64), scan_dofs=int(s.scan.n_dofs), scan_contacts=int(s.scan.n_contacts),
-        mass=c(s.bridge.mass_banded, dtype=f64), damping=c(s.bridge.damping_banded, dtype=f64),
+        mass=c(b.mass_banded, dtype=f64), damping=c(b.damping_banded, dtype=f64),
         keff_chol=c(s._keff_chol, dtype=f64), unit_factor=vf, pivot_inverse=pinv, has_damping=bool(s._has_damping),
         mass_shift=float(s._mass_shift), damping_scale=float(s._damping_scale),
         velocity_shift=float(s._velocity_shift))
@@ -947,7 +1130,13 @@ def sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
         r, width = t.dofs.shape[1], t.dofs.shape[2]
         dofs, N, N1, N2 = (np.empty((1, r, width), np.int64), np.empty((1, r, width)), np.empty((1, r, width)),
                            np.empty((1, r, width)))
-        _sine_step(k, t.contact_x, t.bridge_length, dofs, N, N1, N2)
+        _sine_step(k, 0, t.contact_x, t.bridge_length, dofs, N, N1, N2)
+        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
+    elif t.hermite_shapes:
+        r = t.dofs.shape[1]
+        dofs, N, N1, N2 = np.empty((1, r, 4), np.int64), np.empty((1, r, 4)), np.empty((1, r, 4)), np.empty((1, r, 4))
+        _hermite_step(k, 0, t.contact_x, t.bridge_length, t.element_length, t.nodes, t.free_index, t.mass.shape[1],
+                      dofs, N, N1, N2)
         _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
     else:
         _sample_row(k, k, state, u, vel, acc, mid_dofs, mid_n, row, t, t.dofs, t.N, t.N1, t.N2)

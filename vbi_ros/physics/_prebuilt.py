@@ -46,11 +46,11 @@ ENTRY_POINTS = (
     ("_fast", "sample_row"), ("_fast", "sosfilt_row"), ("_fast", "sine_multiples"), ("_fast", "sine_contact_shapes"),
     ("_road_fast", "harmonic_derivatives"), ("_road_fast", "tile_values"), ("_road_fast", "tile_derivatives"),
     ("_road_fast", "envelope_concave"), ("_road_fast", "window_candidates"), ("_road_fast", "refine_newton"),
-    ("_shapes_fast", "hermite_contact_shapes"),
+    ("_fast", "hermite_contact_shapes"),
 )
 #: the sources the stamp hashes (the kernels, how they are compiled, and the cases of
 #: vbi_ros.kernels that decide the exported argument types), relative to this directory
-SOURCES = ("_fast.py", "_road_fast.py", "_shapes_fast.py", "_compile.py", "_prebuilt.py", "../kernels.py")
+SOURCES = ("_fast.py", "_road_fast.py", "_compile.py", "_prebuilt.py", "../kernels.py")
 #: set to 0 to use numba even where a prebuilt module exists
 ENVIRONMENT_SWITCH = "VBI_ROS_PREBUILT"
 _PREFIX = "_prebuilt_kernels_"

@@ -198,6 +198,8 @@ class Bridge:
 
     model = "fe"
     bandwidth = BANDWIDTH
+    #: the compiled step evaluates the Hermitian shapes at its contact points (BridgeModel)
+    hermite_elements = True
     contact_width = 4
 
     def __post_init__(self) -> None:
@@ -313,16 +315,14 @@ class Bridge:
         (:class:`~vbi_ros.physics.bridge.BridgeModel`).  A node belongs to the element on
         its right (the last node to the last element).
         """
-        from ._shapes_fast import hermite_contact_shapes
+        from ._fast import hermite_contact_shapes
 
-        x = np.asarray(x, dtype=float)
-        on = (x >= 0.0) & (x <= self.length)
-        e, xi, l = self._locate(x)
+        x = np.ascontiguousarray(x, dtype=float).ravel()
         shape = (x.size, 4)
         idx = np.empty(shape, dtype=np.int64)
         N, N1, N2 = np.empty(shape), np.empty(shape), np.empty(shape)
-        hermite_contact_shapes(e, xi, np.atleast_1d(np.asarray(l, dtype=float)), on, self.free_index, self.n_dof,
-                               idx, N, N1, N2)
+        hermite_contact_shapes(x, float(self.length), float(self.element_length) if self.uniform else 0.0,
+                               self.nodes, self.free_index, self.n_dof, idx, N, N1, N2)
         return idx, N, N1, N2
 
     def _locate(self, x: np.ndarray):

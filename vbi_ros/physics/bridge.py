@@ -108,7 +108,10 @@ class BridgeModel(Protocol):
     ``interpolation(x)`` is the same for one position, restricted to the DOFs that act there.
     Optional ``sine_modes``: True when the DOFs are amplitudes of sin(iπx/L), i = 1 …
     ``n_dof`` (then ``contact_width`` = ``n_dof``, and the compiled step evaluates them at
-    the contact point instead of reading tables); absent means False.
+    the contact point instead of reading tables); absent means False.  Optional
+    ``hermite_elements``: True for the finite element beam of cubic Hermitian elements
+    (:class:`vbi_ros.physics.beam.Bridge`, with its ``nodes``, ``free_index``,
+    ``uniform`` and ``element_length``), whose shapes the compiled step evaluates too.
     """
 
     model: str

@@ -416,9 +416,10 @@ class VbiStepper:
         bridge).  Constrained DOFs and contacts off the bridge point at the "ground"
         index n (state vectors carry one extra, always-zero entry) with zero weight, so
         no step needs a special case.  For a bridge of sine modes (``sine_modes``: the
-        undamaged modal bridge) the compiled step evaluates them at the contact point
-        itself (``_shapes_in_step``), and the tables are made only if something else
-        asks for them (the numpy paths).
+        undamaged modal bridge) or of Hermitian elements (``hermite_elements``: the finite
+        element one) the compiled step evaluates them at the contact point itself
+        (``_shapes_in_step``), and the tables are made only if something else asks for
+        them (the numpy paths).
         """
         b = self.bridge
         xbar = self.contact_center + self.contact_offset
@@ -426,7 +427,8 @@ class VbiStepper:
         self._shape_tables = None
         self._load_vectors = None
         self._on_bridge = (xbar >= 0.0) & (xbar <= b.length)
-        self._shapes_in_step = self.method == "fast" and bool(getattr(b, "sine_modes", False))
+        self._shapes_in_step = self.method == "fast" and bool(getattr(b, "sine_modes", False)
+                                                              or getattr(b, "hermite_elements", False))
         if not self._shapes_in_step:
             self._contact_shape_tables()
 
