@@ -362,16 +362,13 @@ class VbiStepper:
     def _road_input(self) -> None:
         """Wheel lift, its derivatives and Δx of every contact at every internal step."""
         k = np.arange(-1, self.n_steps + 2)
-        cols = [self._contact_road(j, k) for j in range(self.n_contacts)]
-        xc, lift, d1, d2, offset = (np.stack([c[i] for c in cols], axis=1) for i in range(5))
-        moment_offset = np.where(self._moment[None, :], offset, 0.0)
-        # drop the guard points used for differencing
-        self.contact_center = np.ascontiguousarray(xc[1:-1])
-        self.lift = np.ascontiguousarray(lift[1:-1])
-        self.lift_slope = np.ascontiguousarray(d1[1:-1])
-        self.lift_curvature = np.ascontiguousarray(d2[1:-1])
-        self.contact_offset = np.ascontiguousarray(offset[1:-1])
-        self.moment_offset = np.ascontiguousarray(moment_offset[1:-1])
+        # (steps, contacts) each, without the guard points used for differencing
+        fields = [np.empty((self.n_steps + 1, self.n_contacts)) for _ in range(5)]
+        for j in range(self.n_contacts):
+            for field, column in zip(fields, self._contact_road(j, k)):
+                field[:, j] = column[1:-1]
+        self.contact_center, self.lift, self.lift_slope, self.lift_curvature, self.contact_offset = fields
+        self.moment_offset = np.where(self._moment[None, :], self.contact_offset, 0.0)
         #: the scanning vehicle's reference position (wheel centre, or body centre of two axles)
         self.x_center = self.vehicle.start_position + self.scan.reference_offset + \
             self.vehicle.speed * self.dt * k[1:-1]
