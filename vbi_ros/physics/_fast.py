@@ -261,11 +261,11 @@ def _sine_step(k, row, contact_x, length, dofs, N, N1, N2):
 # :func:`vbi_ros.physics.beam.hermite_shape_functions`.  The step evaluates them at its
 # contact points (``StepperTables.hermite_shapes``) instead of reading tables of a whole
 # crossing (128 bytes per step and contact); the tables, where the numpy paths need them,
-# come from the same functions.  The arithmetic that contraction could change (a product
-# followed by a sum) is in functions of scalars compiled on their own, not inlined: the
-# step allows contraction and the tables do not, and a value must be the same bits in
-# both.  (An array passed to a function that is not inlined costs two atomic reference
-# counts per call: the location is inlined.)
+# come from the same functions.  The arithmetic that contraction could change (ξ's
+# product and sum, the cubics) is in two functions of scalars compiled on their own, not
+# inlined: the step allows contraction and the tables do not, and a value must be the
+# same bits in both.  The step's loop writes the rest of :func:`_hermite_step` out (an
+# inlined helper that takes arrays costs atomic reference counts per call there).
 
 
 @_njit
