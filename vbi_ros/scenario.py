@@ -712,15 +712,19 @@ MEMORY_PER_STEP_ENVELOPE = 160
 MEMORY_PER_CONTACT_DOF = 40
 #: ... the per-sample output arrays of a whole pass (vbi-simulate) ...
 MEMORY_PER_SAMPLE = 100
-#: ... but without contact tables (the undamaged modal bridge on the compiled path, its
-#: sines evaluated in the step) the pass's peak is the run's, not the set-up's: the kept
+#: ... but without contact tables (on the compiled path the finite element bridge and the
+#: undamaged modal one, their shapes evaluated in the step) the pass's peak is the run's,
+#: not the set-up's: the kept
 #: road input per step and contact (x_c, r̄, r̄', r̄'', Δx, the contact points, ...) and
 #: per sample its values (the kernel's row and the output arrays; measured on the modal
 #: bridge with one-axle vehicles: growth 378, 443 and 573 B per sample at 1, 2 and 4
 #: sub-steps, smooth and ISO 8608 roads, point contact and wheel: 65 B per step + 313 B
 #: for a sample's 34 values; held out from that fit: two_axle.yaml's 59 values, 909 B
 #: measured at 2 sub-steps against 908 estimated; 20 modes, 45 m, 12 m/s, 3 sub-steps 492
-#: against 526; 40 modes, 20 m, 8 m/s, 8 sub-steps 904 against 886) ...
+#: against 526; 40 modes, 20 m, 8 m/s, 8 sub-steps 904 against 886; and the finite element
+#: bridge once its shapes were evaluated in the step, not part of the fit: 573 against 598
+#: at 4 sub-steps, 378 / 443 against 382 / 454 for the wheel on ISO 8608 at 1 / 2, 508
+#: against 526 on a damaged mesh at 3, 492 against 598 with 160 elements at 4) ...
 MEMORY_PER_STEP_NO_TABLES = 72
 MEMORY_PER_OUTPUT_VALUE = 10
 #: ... and what does not grow with the pass: road and wheel-envelope work blocks (up to
@@ -755,10 +759,13 @@ def memory_per_step(p: Mapping[str, Any]) -> int:
 def contact_tables_made(p: Mapping[str, Any]) -> bool:
     """Whether a pass stores its contact shape tables (steps × contacts × contact DOFs):
     always, except on the compiled path (``solver.method`` fast, or auto with numba) for
-    the undamaged modal bridge (one stretch of constant EI, ``ModalBridge.sine_modes``),
-    whose sines the step evaluates itself (:meth:`vbi_ros.physics.vbi.VbiStepper._contact_tables`)."""
-    if p["bridge.model"] != "modal" or resolved_method(p["solver.method"]) != "fast":
+    the finite element bridge (``Bridge.hermite_elements``: its Hermitian shapes) and the
+    undamaged modal bridge (one stretch of constant EI, ``ModalBridge.sine_modes``: its
+    sines), which the step evaluates itself (:meth:`vbi_ros.physics.vbi.VbiStepper._contact_tables`)."""
+    if resolved_method(p["solver.method"]) != "fast":
         return True
+    if p["bridge.model"] != "modal":
+        return False
     zones = damage_zones(*(p[name] for name in DAMAGE_PARAMETERS))
     return len(rigidity_segments(p["bridge.length"], zones)) > 1
 
