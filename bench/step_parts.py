@@ -23,6 +23,15 @@ of the paper crossing itself, all in this run:
     the paper crossing's integration (``VbiStepper.run`` on config/paper.yaml with 4
     sub-steps, the compiled kernel) per internal step, road and tables made beforehand.
 
+Then a prototype, for comparison: the bridge part of a step in the mesh's own modal
+basis (every mode of K φ = λ M φ, M-orthonormal), where mass, damping and K̂_b are
+diagonal and no solve chain is left.  Per step: the contact vectors from the 4 rows of
+Φ of the contact's element, the predictors, the sums of the contact's parts, the
+Sherman-Morrison sums, the Newmark update and the sensor's sums, over every mode.  It
+is timed as the kernel would compile it (sums in order) and with the sums reassociated
+(vectorised), both with reciprocals of the modal K̂_b.  It computes the step's
+arithmetic on the real matrices but is not a kernel: timing only.
+
 ns per call, for the paper mesh (40 elements, 80 DOFs) and four times as fine.  The
 parts overlap in the real step (the CPU runs independent work side by side), so they do
 not add up to it.  Usage: python bench/step_parts.py
@@ -86,6 +95,91 @@ def _loops():
     return two_solves, one_solve, mass_product, newmark_update
 
 
+def _modal_basis_part(numba, fastmath):
+    """The bridge part of a step in the mesh's modal basis (module docstring), compiled
+    with ``fastmath``; c = (a0, a1, a2, a3, a4, a5, mass_shift, velocity_shift, speed)."""
+
+    @numba.njit(fastmath=fastmath)
+    def part(calls, phi, k_inv, q, qd, qdd, dofs, shapes, c):
+        a0, a1, a2, a3, a4, a5, mass_shift, velocity_shift, v = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
+        n = k_inv.shape[0]
+        s0, s1, s2 = np.empty(n), np.empty(n), np.empty(n)
+        abar, vbar, y, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        d0, d1, d2, d3 = dofs[0], dofs[1], dofs[2], dofs[3]
+        total = 0.0
+        for _ in range(calls):
+            for i in range(n):          # contact vectors, predictors
+                s0[i] = ((shapes[0, 0] * phi[d0, i] + shapes[0, 1] * phi[d1, i]) + shapes[0, 2] * phi[d2, i]) \
+                    + shapes[0, 3] * phi[d3, i]
+                s1[i] = ((shapes[1, 0] * phi[d0, i] + shapes[1, 1] * phi[d1, i]) + shapes[1, 2] * phi[d2, i]) \
+                    + shapes[1, 3] * phi[d3, i]
+                s2[i] = ((shapes[2, 0] * phi[d0, i] + shapes[2, 1] * phi[d1, i]) + shapes[2, 2] * phi[d2, i]) \
+                    + shapes[2, 3] * phi[d3, i]
+                abar[i] = a0 * q[i] + a2 * qd[i] + a3 * qdd[i]
+                vbar[i] = a1 * q[i] + a4 * qd[i] + a5 * qdd[i]
+            n_vb, n_ab, n1_vb = 0.0, 0.0, 0.0
+            for i in range(n):          # the contact's parts from the old state
+                n_vb += s0[i] * vbar[i]
+                n_ab += s0[i] * abar[i]
+                n1_vb += s1[i] * vbar[i]
+            force = 1e3 + 1e-3 * (n_vb + n_ab + n1_vb)
+            for i in range(n):          # K̂⁻¹ of the right-hand side and of {p}
+                y[i] = (abar[i] - mass_shift * vbar[i]) * k_inv[i]
+                w[i] = s0[i] * k_inv[i]
+            y0, y1, y2, w0, w1, w2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            for i in range(n):          # Sherman-Morrison sums
+                r1 = a1 * s0[i] + v * s1[i]
+                r2 = a0 * s0[i] + 2.0 * a1 * v * s1[i] + v * v * s2[i]
+                yd = y[i] + velocity_shift * vbar[i] - force * w[i]
+                y0 += s0[i] * yd
+                y1 += r1 * yd
+                y2 += r2 * yd
+                w0 += s0[i] * w[i]
+                w1 += r1 * w[i]
+                w2 += r2 * w[i]
+            lam = (y0 + 1e-9 * y1 + 1e-12 * y2) / (1.0 + w0 + 1e-9 * w1 + 1e-12 * w2)
+            for i in range(n):          # Newmark update
+                un = y[i] + velocity_shift * vbar[i] - (force + lam) * w[i]
+                du = un - q[i]
+                acc_new = a0 * du - a2 * qd[i] - a3 * qdd[i]
+                qd[i] = a1 * du - a4 * qd[i] - a5 * qdd[i]
+                qdd[i] = acc_new
+                q[i] = un
+            sensor = 0.0
+            for i in range(n):          # the sensor's sums
+                sensor += s0[i] * qdd[i] + 2.0 * v * s1[i] * qd[i] + v * v * s2[i] * q[i]
+            total += sensor
+        return total
+
+    return part
+
+
+def modal_basis_ns(numba, st) -> tuple[float, float]:
+    """ns per step of :func:`_modal_basis_part` on stepper ``st``'s mesh: sums in order,
+    and reassociated."""
+    from vbi_ros.physics.linalg import symmetric_from_banded
+
+    b = st.bridge
+    lower = np.linalg.cholesky(symmetric_from_banded(b.mass_banded))
+    reduced = np.linalg.solve(lower, np.linalg.solve(lower, symmetric_from_banded(b.stiffness_banded)).T)
+    lam, vectors = np.linalg.eigh(0.5 * (reduced + reduced.T))
+    n = b.n_dof
+    phi = np.zeros((n + 1, n))
+    phi[:n] = np.linalg.solve(lower.T, vectors)          # M-orthonormal modes, a zero ground row
+    a_m, beta_k = b.damping_mass_factor, b.damping_stiffness_factor
+    k_inv = 1.0 / ((st.a0 + st.a1 * a_m) + (1.0 + st.a1 * beta_k) * lam)
+    c = np.array([st.a0, st.a1, st.a2, st.a3, st.a4, st.a5, st._mass_shift, st._velocity_shift,
+                  st.vehicle.speed])
+    dofs = np.array([n // 2 - 2, n // 2 - 1, n // 2, n // 2 + 1], dtype=np.int64)
+    shapes = np.array([[0.5, 0.1, 0.5, -0.1], [-0.2, 0.3, 0.2, 0.3], [4.0, 1.0, -4.0, -1.0]])
+    times = []
+    for fastmath in ({"contract"}, {"contract", "reassoc", "nsz"}):
+        part = _modal_basis_part(numba, fastmath)
+        q, qd, qdd = (1e-6 * np.ones(n) for _ in range(3))
+        times.append(_median_ns(part, phi, k_inv, q, qd, qdd, dofs, shapes, c))
+    return times[0], times[1]
+
+
 def _median_ns(fn, *args) -> float:
     fn(10, *args)
     times = []
@@ -129,6 +223,13 @@ def main() -> int:
                f"{_median_ns(newmark_update, *state, c):>15.0f} {whole_step_ns(params):>11.0f}")
         print(row)
     print("The parts overlap inside the step, so they do not add up to it.")
+    numba = _compile.use_compiler()
+    print("\nPrototype: the bridge part of a step in the mesh's own modal basis (ns per step; timing only)")
+    print(f"{'elements':>8} {'modes':>5} {'sums in order':>14} {'sums reassociated':>18}")
+    for elements in (40, 160):
+        st = stepper_from_params(dict(base, **{"solver.substeps": 4, "bridge.elements": elements}), method="fast")
+        ordered, reassociated = modal_basis_ns(numba, st)
+        print(f"{elements:>8} {st.bridge.n_dof:>5} {ordered:>14.0f} {reassociated:>18.0f}")
     return 0
 
 
