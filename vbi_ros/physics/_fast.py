@@ -297,40 +297,47 @@ def hermite_values(x, l):
 
 
 @_inline
+def _hermite_element(x, element_length, nodes):
+    """(element e, its length l, local coordinate ξ in [0, 1]) of deck position x (m), as
+    ``Bridge._locate`` finds them (a node belongs to the element on its right, the last
+    node to the last element): ``element_length`` l > 0, the uniform mesh, e = ⌊x/l⌋
+    clipped and ξ = (x − e·l)/l; 0, the mesh of ``nodes``, e the last node ≤ x (clipped)
+    and ξ = (x − x_e)/(x_{e+1} − x_e); ξ clipped to [0, 1]."""
+    last = nodes.shape[0] - 2
+    if element_length > 0.0:
+        e = min(max(int(x / element_length), 0), last)
+        l = element_length
+        xi = _uniform_coordinate(x, e, l)
+    else:
+        lo = 0
+        hi = nodes.shape[0]
+        while lo < hi:            # searchsorted(nodes, x, side="right")
+            mid = (lo + hi) // 2
+            if nodes[mid] <= x:
+                lo = mid + 1
+            else:
+                hi = mid
+        e = min(max(lo - 1, 0), last)
+        l = nodes[e + 1] - nodes[e]
+        xi = (x - nodes[e]) / l
+    return e, l, min(max(xi, 0.0), 1.0)
+
+
+@_inline
 def _hermite_step(k, row, contact_x, length, element_length, nodes, free_index, ground, dofs, N, N1, N2):
     """The finite element bridge's contact DOFs and {N}, {N'}, {N''} of every contact at
     internal step k (positions x = ``contact_x[k]``) into row ``row`` of the (·, r, 4)
     arrays ``dofs``, ``N``, ``N1``, ``N2``: what the tables' row k would hold.
 
-    Each position is located as ``Bridge._locate`` does (a node belongs to the element on
-    its right, the last node to the last element): ``element_length`` l > 0, the uniform
-    mesh, e = ⌊x/l⌋ clipped and ξ = (x − e·l)/l; 0, the mesh of ``nodes``, e the last node
-    ≤ x (clipped) and ξ = (x − x_e)/(x_{e+1} − x_e); ξ clipped to [0, 1].  Then
+    Each position is located in its element (:func:`_hermite_element`), then
     :func:`hermite_values` on the element's DOFs ``free_index[2e … 2e+3]``; a constrained
     DOF (< 0) or a position off the deck of span ``length`` gets index ``ground`` and zero
-    weight.  One level of inlining, no inlined helper below it (each level that takes
-    arrays costs reference counts per call in compiled code)."""
-    last = nodes.shape[0] - 2
+    weight."""
     for j in range(dofs.shape[1]):
         x = contact_x[k, j]
         on = x >= 0.0 and x <= length
-        if element_length > 0.0:
-            e = min(max(int(x / element_length), 0), last)
-            l = element_length
-            xi = _uniform_coordinate(x, e, l)
-        else:
-            lo = 0
-            hi = nodes.shape[0]
-            while lo < hi:            # searchsorted(nodes, x, side="right")
-                mid = (lo + hi) // 2
-                if nodes[mid] <= x:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            e = min(max(lo - 1, 0), last)
-            l = nodes[e + 1] - nodes[e]
-            xi = (x - nodes[e]) / l
-        values = hermite_values(min(max(xi, 0.0), 1.0), l)
+        e, l, xi = _hermite_element(x, element_length, nodes)
+        values = hermite_values(xi, l)
         for i in range(4):
             d = free_index[2 * e + i]
             if d < 0 or not on:
@@ -844,7 +851,6 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             _sine_step(k_start + 1, 0, contact_x, length, dofs, N, N1, N2)
         elif shapes == HERMITE_SHAPES:
             _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index, n, dofs, N, N1, N2)
-    last_element = nodes.shape[0] - 2
     for sample in range(n_samples):
         row = out[sample] if record else out[0]
         for sub in range(substeps):
@@ -906,23 +912,8 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 nr = 1 - ks
                 for j in range(r):
                     x = contact_x[k1 + 1, j]
-                    if element_length > 0.0:
-                        e = min(max(int(x / element_length), 0), last_element)
-                        le = element_length
-                        xi = _uniform_coordinate(x, e, le)
-                    else:
-                        lo = 0
-                        hi = last_element + 2
-                        while lo < hi:
-                            mid = (lo + hi) // 2
-                            if nodes[mid] <= x:
-                                lo = mid + 1
-                            else:
-                                hi = mid
-                        e = min(max(lo - 1, 0), last_element)
-                        le = nodes[e + 1] - nodes[e]
-                        xi = (x - nodes[e]) / le
-                    values = hermite_values(min(max(xi, 0.0), 1.0), le)
+                    e, le, xi = _hermite_element(x, element_length, nodes)
+                    values = hermite_values(xi, le)
                     on = x >= 0.0 and x <= length
                     for i in range(4):
                         d = free_index[2 * e + i]
