@@ -178,7 +178,8 @@ def test_identifier_node_handles_any_message_stream(identifier_node, stream):
     node = identifier_node
 
     def counted():
-        return node._ident.stats.received + node._off_bridge + node._wrong_frame + node._malformed
+        return (node._ident.stats.received + node._off_bridge + node._wrong_frame + node._malformed
+                + node._gate.held)
 
     before, imus = counted(), 0
     for event in stream:

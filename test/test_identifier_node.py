@@ -252,6 +252,40 @@ def test_odometry_defines_the_crossing_and_its_speed(ros, start):
     assert "left the bridge" in out + err
 
 
+def test_samples_before_the_first_odometry_wait_for_it(ros, start):
+    """The odometry starts 0.4 s after the Imu stream (as when the node's odometry reader
+    matches its writer late): the samples of those 0.4 s wait for the first fix and are
+    placed by it, so the crossing holds every sample whose position lies on the bridge."""
+    node, ex = ros
+    proc = start(use_odometry=True, bridge_start=0.0, bridge_end=10.0, input_timeout=5.0)
+    pub = node.create_publisher(Imu, "vehicle/body/imu", RELIABLE)
+    odom_pub = node.create_publisher(Odometry, "vehicle/odom", 50)
+    diags = Collector(node, DiagnosticArray, "/diagnostics", 50)
+    wait_connected(node, ex, pub, proc)
+    spin_until(ex, lambda: odom_pub.get_subscription_count() > 0, 10.0)
+    t0, v, x0 = 1000.0, 5.0, -0.2512          # enters the bridge 50 ms in, leaves it 2 s later
+    t = t0 + np.arange(2600) / FS
+    x = x0 + v * (t - t0)
+    on = int(np.count_nonzero((x >= 0.0) & (x <= 10.0)))
+    z = 9.81 + np.sin(2 * np.pi * 7.0 * t)
+
+    def odom(ti):
+        k = int(round((ti - t0) * FS))
+        if k >= 400 and k % 20 == 0:          # 50 Hz odometry, from t0 + 0.4 s on
+            m = Odometry()
+            m.header.stamp = imu(ti, 0.0).header.stamp
+            m.pose.pose.position.x = x0 + v * (ti - t0)
+            m.twist.twist.linear.x = v
+            odom_pub.publish(m)
+    feed(node, ex, pub, list(zip(t, z)), extra=odom)
+    assert spin_until(ex, lambda: any(diag_values(m)["crossings"] == "1" and diag_values(m)["off_bridge"] ==
+                                      str(t.size - on) for m in diags.msgs), 5.0), \
+        (proc.output()[1], [diag_values(m)["off_bridge"] for m in diags.msgs[-3:]])
+    assert diag_values(diags.msgs[-1])["held_for_odometry"] == "0"
+    out, err = stop_process(proc)
+    assert f"crossing 1 ended (left the bridge): 2.00 s, {on} samples" in out + err, out + err
+
+
 @pytest.mark.parametrize("params,expect", [
     ({"window_length": -1.0}, ["window_length", "-1.0"]),
     ({"window_lenght": 2.0}, ["window_lenght", "window_length"]),      # typo: did you mean

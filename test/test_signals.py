@@ -15,7 +15,7 @@ from scipy import signal as sps
 from scipy.integrate import solve_ivp
 
 from vbi_ros.identification import ANALYSIS_SCHEMA, SignalBuilder, VehicleKnowledge, derived_signal
-from vbi_ros.identification.signals import StampJoin
+from vbi_ros.identification.signals import ODOMETRY_REACH, OdometryGate, StampJoin
 from vbi_ros.nodes.identifier_schema import IDENTIFIER_NODE_SCHEMA
 from vbi_ros.params import ParameterError
 
@@ -164,6 +164,29 @@ def test_rigid_wheel_contact_is_the_axle_imu():
     tc, contact = derived_signal("contact", knowledge, FS, t, np.full(t.size, G), None, [axle])
     np.testing.assert_array_equal(tc, t[2:-2])
     np.testing.assert_array_equal(contact, axle[2:-2])
+
+
+def test_odometry_gate_holds_samples_until_the_first_fix():
+    """Samples before the first fix wait for it and are placed by it, extrapolated back in
+    time with its speed; a fix carries at most ODOMETRY_REACH s; at most that much is held
+    (older samples leave unplaced, NaN), and never more than max_held samples."""
+    gate = OdometryGate(max_held=10_000)
+    t = 100.0 + np.arange(400) / FS
+    assert all(gate.push(ti, 1.0) == [] for ti in t)
+    assert gate.held == 400 and math.isnan(gate.position(t[0]))
+    released = gate.set_fix(100.4, 2.0, 5.0)           # x = 5 m/s (t - 100 s)
+    assert [ti for ti, _ in released] == list(t) and gate.held == 0
+    assert [gate.position(ti) for ti, _ in released] == pytest.approx(5.0 * (t - 100.0), abs=1e-9)
+    assert gate.push(100.5, 2.0) == [(100.5, 2.0)]
+    assert gate.position(100.4 + ODOMETRY_REACH + 0.1) == 2.0    # stale: not carried
+    assert math.isnan(gate.position(math.nan))
+
+    late = OdometryGate(max_held=10_000)
+    out = [s for ti in 100.0 + np.arange(1500) / FS for s in late.push(ti, ti)]
+    assert len(out) + late.held == 1500 and out[0][0] == 100.0
+    assert late.held == pytest.approx(ODOMETRY_REACH * FS, abs=2)
+    small = OdometryGate(max_held=50)
+    assert sum(len(small.push(100.0, 0.0)) for _ in range(80)) == 30 and small.held == 50
 
 
 def test_stamp_join_pairs_topics_and_counts_the_lost():

@@ -47,6 +47,7 @@ on whole records; both run the same code.
 """
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
@@ -55,14 +56,17 @@ import numpy as np
 
 from ..params import Parameter, ParameterError
 
-__all__ = ["CONTACT_DELAY_SAMPLES", "SIGNALS", "SIGNAL_PARAMETERS", "SignalBuilder", "StampJoin", "VehicleKnowledge",
-           "derived_signal", "check_signal", "position_offset"]
+__all__ = ["CONTACT_DELAY_SAMPLES", "ODOMETRY_REACH", "SIGNALS", "SIGNAL_PARAMETERS", "OdometryGate", "SignalBuilder",
+           "StampJoin", "VehicleKnowledge", "derived_signal", "check_signal", "position_offset"]
 
 #: what the identifier can analyse (``signal``)
 SIGNALS = ("body", "contact", "residual")
 #: samples by which the contact series lags its inputs (one central difference for the
 #: pitch acceleration, one for the tyre's δ̈)
 CONTACT_DELAY_SAMPLES = 2
+#: longest time (s) an odometry fix is carried to a sample's stamp with its speed
+#: (:class:`OdometryGate`); also the longest stretch of stamps held before the first fix
+ODOMETRY_REACH = 1.0
 
 #: The parameters of the signal (identifier section; with ``sprung_mass`` and
 #: ``unsprung_mass`` of the mass correction, the body's and the (front) axle's): what the
@@ -188,6 +192,59 @@ def position_offset(name: str, knowledge: VehicleKnowledge) -> float:
     if name == "contact":
         return knowledge.front_axle_distance
     return knowledge.front_axle_distance - knowledge.axle_spacing
+
+
+class OdometryGate:
+    """Where a sample lies along the road, from the vehicle's odometry.
+
+    :meth:`set_fix` gives a fix (stamp t_f s, position x_f m, speed v_f m/s);
+    :meth:`position` at a sample stamp t is x_f + v_f (t − t_f) from the last fix, x_f
+    alone if |t − t_f| ≥ :data:`ODOMETRY_REACH` (a stale fix is not carried far), NaN
+    before the first fix or for a non-finite t.
+
+    Samples that come before the first fix are held, not judged: a subscriber's odometry
+    can match its publisher later than its samples do (each DDS reader discovers its
+    writer on its own), or the odometry source can start after the IMU.  :meth:`push`
+    returns the samples that can be placed now (in order); the first fix releases the
+    held ones, placed by that fix.  At most :data:`ODOMETRY_REACH` s of stamps (and
+    ``max_held`` samples) are held; older ones come out unplaced (position NaN: off the
+    bridge) as newer ones arrive."""
+
+    def __init__(self, max_held: int):
+        self.max_held = int(max_held)
+        self.fix: tuple[float, float, float] | None = None
+        self._held: collections.deque[tuple[float, float]] = collections.deque()
+
+    @property
+    def held(self) -> int:
+        """Samples waiting for the first fix."""
+        return len(self._held)
+
+    def set_fix(self, t: float, x: float, speed: float) -> list[tuple[float, float]]:
+        """A fix (t s, x m, speed m/s; a non-finite speed counts as 0); the samples it releases."""
+        self.fix = (t, x, speed if math.isfinite(speed) else 0.0)
+        released = list(self._held)
+        self._held.clear()
+        return released
+
+    def push(self, t: float, value: float) -> list[tuple[float, float]]:
+        """One sample (stamp t s); the samples that can be placed now, oldest first."""
+        if self.fix is not None or not math.isfinite(t):
+            return [(t, value)]
+        self._held.append((t, value))
+        out = []
+        while len(self._held) > self.max_held or t - self._held[0][0] > ODOMETRY_REACH:
+            out.append(self._held.popleft())
+        return out
+
+    def position(self, t: float) -> float:
+        """The position (m) at stamp t (the class docstring)."""
+        if self.fix is None or not math.isfinite(t):
+            return math.nan
+        t_fix, x, speed = self.fix
+        if abs(t - t_fix) < ODOMETRY_REACH:
+            x += speed * (t - t_fix)
+        return x
 
 
 class _Stencil:

@@ -49,7 +49,8 @@ Publishes
         NaN at a hop)), ``dim[1]`` label ``"peak"`` (size N, frequencies ascending).
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at every hop and every
         ``diagnostics_period``: samples received/accepted, non-finite, out-of-order,
-        duplicates, gaps, malformed, wrong frame, effective rate, crossings.  ``header.stamp``
+        duplicates, gaps, malformed, wrong frame, off the bridge, held for the odometry,
+        effective rate, crossings.  ``header.stamp``
         is the node clock's time: simulated time under ``use_sim_time`` (as vbi-scan and
         the launch file run it; docs/conventions.md, "Time bases").
 
@@ -58,9 +59,12 @@ Crossings
     (the last odometry, extrapolated to the sample stamp with twist.linear.x) lies in
     [bridge_start, bridge_end], and the odometry's twist.linear.x over the crossing is its
     speed (else ``vehicle_speed``, else unknown: the library then takes v/L = 1/record
-    length).  Without odometry a crossing ends when no sample arrived
-    for ``input_timeout`` seconds of wall-clock time, when the stamps jump backwards by
-    more than ``restart_jump`` or have a gap longer than ``gap_fill_max``.
+    length).  Samples that arrive before the first odometry wait for it (at most
+    :data:`~vbi_ros.identification.ODOMETRY_REACH` s of them; ``held_for_odometry`` in the
+    diagnostics) and are placed by it: :class:`~vbi_ros.identification.OdometryGate`.
+    Without odometry a crossing ends when no sample arrived for ``input_timeout`` seconds
+    of wall-clock time, when the stamps jump backwards by more than ``restart_jump`` or
+    have a gap longer than ``gap_fill_max``.
 """
 from __future__ import annotations
 
@@ -82,6 +86,8 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray
 
 from vbi_ros.identification import (
+    ODOMETRY_REACH,
+    OdometryGate,
     SignalBuilder,
     SlidingIdentifier,
     VehicleKnowledge,
@@ -144,7 +150,8 @@ class Identifier(Node):
         self._imu_fields = RawReader(Imu, ("header.frame_id",), ("linear_acceleration.z",))
         self._odom_fields = RawReader(Odometry, ("header.frame_id", "child_frame_id"),
                                       ("pose.pose.position.x", "twist.twist.linear.x"))
-        self._odom = None          # (stamp, x, vx)
+        # where each sample lies (samples before the first fix wait for it)
+        self._gate = OdometryGate(max_held=int(2 * ODOMETRY_REACH * rate) + 16)
         self._on_bridge = False
         self._off_bridge = 0       # samples dropped because the odometry said off-bridge
         self._wrong_frame = 0      # samples skipped: frame_id is not expected_frame_id
@@ -275,32 +282,32 @@ class Identifier(Node):
             self._handle_sample(float(ti), float(xi))
 
     def _handle_sample(self, t: float, value: float) -> None:
-        """One sample of the analysed signal (stamp ``t`` s): gated by the odometry, then
-        into the identifier."""
-        if self._values["use_odometry"]:
-            on = self._is_on_bridge(t)
-            if not on:
-                self._off_bridge += 1
-                if self._on_bridge:
-                    self._on_bridge = False
-                    self._finish_crossing("left the bridge")
-                return
-            self._on_bridge = True
+        """One sample of the analysed signal (stamp ``t`` s): placed by the odometry
+        (held until its first fix), then into the identifier."""
+        if not self._values["use_odometry"]:
+            self._analyse(t, value)
+            return
+        for sample in self._gate.push(t, value):
+            self._gated_sample(*sample)
+
+    def _gated_sample(self, t: float, value: float) -> None:
+        """A sample the odometry has placed: analysed on the bridge; leaving it ends the crossing."""
+        v = self._values
+        if not v["bridge_start"] <= self._gate.position(t) + self._offset <= v["bridge_end"]:
+            self._off_bridge += 1
+            if self._on_bridge:
+                self._on_bridge = False
+                self._finish_crossing("left the bridge")
+            return
+        self._on_bridge = True
+        self._analyse(t, value)
+
+    def _analyse(self, t: float, value: float) -> None:
         results = self._ident.push(t, value)
         for est in self._ident.pop_completed():
             self._publish_estimate(est, "stamp discontinuity")
         for r in results:
             self._publish_hop(r)
-
-    def _is_on_bridge(self, t: float) -> bool:
-        if self._odom is None or not math.isfinite(t):
-            return False
-        t_odom, x, vx = self._odom
-        dt = t - t_odom
-        if abs(dt) < 1.0 and math.isfinite(vx):
-            x += vx * dt
-        x += self._offset
-        return self._values["bridge_start"] <= x <= self._values["bridge_end"]
 
     def _handle_odom(self, data: bytes) -> None:
         """One serialized Odometry message (bytes that do not deserialize are counted and skipped)."""
@@ -310,12 +317,15 @@ class Identifier(Node):
             return
         sec, nanosec, _frame, _child, x, vx = fields
         t = sec + 1e-9 * nanosec
-        if math.isfinite(x) and math.isfinite(t):
-            self._odom = (t, x, vx if math.isfinite(vx) else 0.0)
-            if self._derived is not None:
-                self._derived.set_speed(abs(vx) if math.isfinite(vx) else math.nan)
-            if self._values["bridge_start"] <= x <= self._values["bridge_end"]:
-                self._ident.observe_speed(abs(vx) if math.isfinite(vx) else math.nan)
+        if not (math.isfinite(x) and math.isfinite(t)):
+            return
+        speed = abs(vx) if math.isfinite(vx) else math.nan
+        if self._derived is not None:
+            self._derived.set_speed(speed)
+        if self._values["bridge_start"] <= x <= self._values["bridge_end"]:
+            self._ident.observe_speed(speed)
+        for sample in self._gate.set_fix(t, x, vx):
+            self._gated_sample(*sample)
 
     def _check_timeout(self) -> None:
         """End the crossing after ``input_timeout`` s without input.  Messages queued while
@@ -378,6 +388,7 @@ class Identifier(Node):
             "non_finite": s.non_finite, "out_of_order": s.out_of_order,
             "duplicates": s.duplicates, "gaps": s.gaps, "gap_samples_filled": s.filled,
             "stamp_restarts": s.restarts, "off_bridge": self._off_bridge,
+            "held_for_odometry": self._gate.held,
             "wrong_frame": self._wrong_frame, "malformed": self._malformed,
             "unmatched_stamps": self._join.unmatched if self._derived is not None else 0,
             "malformed_odometry": self._malformed_odom,
