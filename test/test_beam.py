@@ -152,3 +152,94 @@ def test_parked_vehicle_static_deflection(model):
     # mean over the last second: with one sub-step, average-acceleration Newmark keeps a
     # small Nyquist-rate ripple of the stiff axle-on-deck mode excited by the sudden load
     assert r["contact_force"][-1000:].mean() == pytest.approx(p, rel=1e-4)
+
+
+def _newmark_moving_force(solve, mass, force, dt, dtype):
+    """Average-acceleration Newmark from rest under force[k] (N by DOF) at step k:
+    [m_b] ü + [k_b] u = f, ``solve(rhs)`` = K̂⁻¹ rhs with K̂ = [k_b] + (4/Δt²)[m_b]; the
+    displacements of every step."""
+    a0, a2 = dtype(4.0 / dt**2), dtype(4.0 / dt)
+    n = mass.shape[0]
+    u, vel, acc = (np.zeros(n, dtype) for _ in range(3))
+    out = np.zeros((force.shape[0], n), dtype)
+    for k in range(1, force.shape[0]):
+        new = solve(force[k] + mass @ (a0 * u + a2 * vel + acc))
+        new_acc = a0 * (new - u) - a2 * vel - acc
+        vel = vel + (dtype(dt) / 2) * (acc + new_acc)
+        u, acc = new, new_acc
+        out[k] = u
+    return out
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).eps > 1e-18, reason="numpy's longdouble is no wider than float64 here")
+def test_modal_basis_against_extended_precision(paper_bridge):
+    """Bridge.modal_basis on the paper mesh against the mesh's own matrices in extended
+    precision (numpy longdouble, a 64-bit mantissa):
+
+    * λ_i within 1e-12 of the Rayleigh quotient φ_iᵀKφ_i / φ_iᵀMφ_i, and the first five
+      modes mixing in others by < 1e-13, |φ_jᵀ(K − λ_i M)φ_i| / |λ_j − λ_i|; Φᵀ M Φ = I;
+    * a moving force over the paper crossing (8 kN at 5 m/s, Δt = 0.25 ms, 24 000 steps)
+      by Newmark in the modes within 3e-11 of the midspan deflection's peak from the
+      exact discrete solution (the nodal run in extended precision, K̂ formed in it too),
+      and the banded nodal run in float64 (what the numpy path does) within 3e-10 of it:
+      the margin test_fast_kernel gives the modal basis's free run against the numpy path.
+    """
+    import scipy.linalg
+
+    from vbi_ros.physics.linalg import symmetric_from_banded
+
+    b = paper_bridge
+    lam, phi = b.modal_basis()
+    n = b.n_dof
+    ld = np.longdouble
+    mass, stiff = symmetric_from_banded(b.mass_banded), symmetric_from_banded(b.stiffness_banded)
+    ml, kl, pl = mass.astype(ld), stiff.astype(ld), phi.astype(ld)
+    a, m = pl.T @ (kl @ pl), pl.T @ (ml @ pl)
+    quotient = np.diag(a) / np.diag(m)
+    assert np.max(np.abs(lam - quotient.astype(float)) / lam) < 1e-12
+    mix = np.abs((a - m * quotient[None, :]).astype(float) / (lam[None, :] - lam[:, None] + np.eye(n)))
+    np.fill_diagonal(mix, 0.0)
+    assert mix[:, :5].max() < 1e-13
+    assert np.abs(m.astype(float) - np.eye(n)).max() < 1e-13
+
+    dt, speed, steps = 0.25e-3, 5.0, int(round(L / 5.0 / 0.25e-3))
+    force = np.zeros((steps + 1, n))
+    for k in range(steps + 1):
+        dofs, shape, _, _ = b.interpolation(min(speed * k * dt, L))
+        force[k, dofs] = -8e3 * shape
+    keff = kl + ld(4.0 / dt**2) * ml
+
+    # K̂⁻¹ in extended precision by Gauss-Jordan (numpy's solvers are double only)
+    aug = np.concatenate([keff, np.eye(n, dtype=ld)], axis=1)
+    for i in range(n):
+        aug[i] /= aug[i, i]
+        col = aug[:, i].copy()
+        col[i] = 0
+        aug -= col[:, None] * aug[i][None, :]
+    inverse = aug[:, n:]
+    exact = _newmark_moving_force(lambda r: inverse @ r, ml, force.astype(ld), dt, ld).astype(float)
+    factor = scipy.linalg.cho_factor(stiff + 4.0 / dt**2 * mass)
+    nodal = _newmark_moving_force(lambda r: scipy.linalg.cho_solve(factor, r), mass, force, dt, np.float64)
+    modal = _newmark_moving_force(lambda r: r / (4.0 / dt**2 + lam), np.eye(n), force @ phi, dt, np.float64) @ phi.T
+
+    mid_dofs, mid_shape, _, _ = b.interpolation(L / 2)
+    def deflection(u):
+        return u[:, mid_dofs] @ mid_shape
+    peak = np.abs(deflection(exact)).max()
+    assert np.abs(deflection(modal) - deflection(exact)).max() < 3e-11 * peak
+    assert np.abs(deflection(nodal) - deflection(exact)).max() < 3e-10 * peak
+
+
+def test_modal_basis_is_kept_per_mesh():
+    """A process computes a mesh's modal basis once: an equal mesh gets the same (read-only)
+    arrays, another mesh (a damage zone) its own."""
+    from vbi_ros.physics.bridge import DamageZone
+
+    one = Bridge(**{**PAPER_BRIDGE, "elements": 12}).modal_basis()
+    again = Bridge(**{**PAPER_BRIDGE, "elements": 12}).modal_basis()
+    assert again[0] is one[0] and again[1] is one[1]
+    assert not one[1].flags.writeable
+    with pytest.raises(ValueError):
+        one[1][0, 0] = 1.0
+    damaged = Bridge(**{**PAPER_BRIDGE, "elements": 12}, damage=(DamageZone(10.0, 12.5, 0.3),)).modal_basis()
+    assert damaged[0].shape != one[0].shape or not np.array_equal(damaged[0], one[0])

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .bridge import DamageZone, check_damage_zones, rigidity_segments
-from .linalg import DENSE_LIMIT, eigvalsh_generalized, sparse_from_banded, symmetric_from_banded
+from .linalg import DENSE_LIMIT, eigh_generalized, eigvalsh_generalized, sparse_from_banded, symmetric_from_banded
 
 if TYPE_CHECKING:  # pragma: no cover
     import scipy.sparse
@@ -169,6 +169,11 @@ def _assemble_upper_banded(elements: np.ndarray, dofs: np.ndarray, n: int) -> np
     return np.bincount(flat, weights=values, minlength=(BANDWIDTH + 1) * n).reshape(BANDWIDTH + 1, n)
 
 
+#: meshes whose modal basis a process keeps (:meth:`Bridge.modal_basis`)
+MODAL_BASES_KEPT = 8
+_MODAL_BASES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
 @dataclass
 class Bridge:
     """Finite element model of a simply supported bridge (Euler-Bernoulli beam), model "fe".
@@ -299,6 +304,75 @@ class Bridge:
                                                sigma=0.0, which="LM", return_eigenvectors=False)
             self._omega = np.sqrt(np.sort(np.abs(w2)))
         return self._omega[:modes] / (2 * np.pi)
+
+    def modal_basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every mode of the mesh, [k_b] φ = λ [m_b] φ: ``(lam, phi)``, λ (rad²/s²,
+        ascending, shape (n,)) and Φ (n, n), columns M-orthonormal (Φᵀ[m_b]Φ = I).
+
+        The pairs of :func:`~.linalg.eigh_generalized` (the inverted problem: the lowest
+        modes accurate to ε, the highest to ε·λ/λ₁, up to 4·10⁻⁹ of λ and of Φᵀ[m_b]Φ = I
+        for the paper mesh) are refined by the bending energy, which carries no such
+        cancellation: with the curvatures κ = {N''}ᵀΦ at the two Gauss points of every
+        element (exact for the elements' linear κ),
+
+            A = Σ_g EI_e (l_e/2) κ_gᵀκ_g = Φᵀ[k_b]Φ,   B = Φᵀ[m_b]Φ,   λ_i = A_ii / B_ii,
+            φ_i ← φ_i + Σ_(j≠i) φ_j (λ_i B_ji − A_ji)/(λ_j − λ_i) + φ_i (1 − B_ii)/2
+
+        (first-order perturbation, which also restores Φᵀ[m_b]Φ = I to first order; a
+        correction above 10⁻⁶, a nearly degenerate pair, is left out).  The refined λ are
+        within 10⁻¹² of the Rayleigh quotients in extended precision, and the modes mix
+        in others by < 10⁻¹³ (test_beam).  Over the paper crossing of a moving force a
+        Newmark run in these modes stays within 3·10⁻¹¹ of the exact discrete solution
+        (extended precision), the banded nodal run within 1.1·10⁻¹⁰ (its K̂ = K + (4/Δt²)M
+        is rounded as it is formed), a run in the modes of the standard reduction
+        L⁻¹KL⁻ᵀ (M = LLᵀ, LAPACK ``dsygv``) within 3·10⁻⁹ (docs/performance.md).
+
+        A process keeps the bases of its last :data:`MODAL_BASES_KEPT` meshes (keyed by
+        their matrices; the arrays are read-only): every later crossing of a mesh, a
+        campaign's passes or a node's, reuses its basis (1-2 ms for the paper mesh).
+        """
+        key = (self.mass_banded.tobytes(), self.stiffness_banded.tobytes(), self.element_lengths.tobytes(),
+               self.rigidity_factors.tobytes(), self.elastic_modulus * self.second_moment_of_area)
+        pair = _MODAL_BASES.get(key)
+        if pair is None:
+            pair = self._refined_modes()
+            for a in pair:
+                a.flags.writeable = False
+            if len(_MODAL_BASES) >= MODAL_BASES_KEPT:
+                _MODAL_BASES.pop(next(iter(_MODAL_BASES)))
+            _MODAL_BASES[key] = pair
+        return pair
+
+    def _refined_modes(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`modal_basis`, computed."""
+        mass = symmetric_from_banded(self.mass_banded)
+        _, phi = eigh_generalized(symmetric_from_banded(self.stiffness_banded), mass)
+        curvature, weight = self._curvature_operator()
+        kappa = curvature @ phi
+        a = kappa.T @ (weight[:, None] * kappa)
+        b = phi.T @ (mass @ phi)
+        lam = np.diag(a) / np.diag(b)
+        gap = lam[None, :] - lam[:, None]                 # gap[i, j] = λ_j − λ_i
+        np.fill_diagonal(gap, 1.0)
+        correction = (b * lam[None, :] - a) / gap.T       # [j, i]: mode j's share in mode i
+        correction[np.abs(correction) > 1e-6] = 0.0
+        np.fill_diagonal(correction, 0.5 * (1.0 - np.diag(b)))
+        phi = phi + phi @ correction
+        order = np.argsort(lam)
+        return lam[order], phi[:, order]
+
+    def _curvature_operator(self) -> tuple[np.ndarray, np.ndarray]:
+        """(D, w): the curvature w'' = D q at the two Gauss points of every element (rows
+        2e, 2e + 1; D dense (2·n_elements, n_dof), 1/m² and 1/m by DOF) and the energy
+        weights w = EI_e l_e / 2 (N m³), so that Dᵀ diag(w) D = [k_b]."""
+        ne = self.n_elements
+        ei = self.elastic_modulus * self.second_moment_of_area * self.rigidity_factors
+        op = np.zeros((2 * ne, self.n_dof + 1))           # the last column takes the supports
+        dofs = self.free_index[2 * np.arange(ne)[:, None] + np.arange(4)]     # (ne, 4), −1 at supports
+        for g, xi in enumerate((0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))):
+            _, _, second = hermite_shape_functions(np.full(ne, xi), self.element_lengths)
+            op[2 * np.arange(ne)[:, None] + g, dofs] = second     # distinct DOFs within an element
+        return op[:, :-1], np.repeat(ei * self.element_lengths / 2.0, 2)
 
     def damping_ratios(self, modes: int = 5) -> np.ndarray:
         """Damping ratio of each of the first ``modes`` modes: ζ_n = a_M/(2ω_n) + a_K ω_n/2."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["DENSE_LIMIT", "symmetric_from_banded", "sparse_from_banded", "cholesky_banded", "cho_solve_banded",
-           "eigvalsh_generalized"]
+           "eigvalsh_generalized", "eigh_generalized"]
 
 #: rows up to which dense numpy is used (a dense matrix of 600 rows is 2.9 MB)
 DENSE_LIMIT = 600
@@ -107,6 +107,21 @@ def eigvalsh_generalized(stiffness: np.ndarray, mass: np.ndarray, count: int | N
     else:
         values = _eigvalsh_reduced(stiffness, np.linalg.cholesky(mass))
     return values if count is None else values[:count]
+
+
+def eigh_generalized(stiffness: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every eigenpair of K φ = λ M φ for dense symmetric positive definite K and M:
+    (λ ascending (n,), Φ (n, n) with φᵢᵀMφᵢ = 1), by the inverted problem of
+    :func:`eigvalsh_generalized` (K = L Lᵀ, M φ = μ K φ, the eigenvectors y of L⁻¹ M L⁻ᵀ,
+    φ = L⁻ᵀy/√μ): the lowest modes come accurate to ε relative, where the standard
+    problem gives them ε λ_max/λ (and mixes the others into them as much); the highest
+    modes carry that error instead.  Raises ``numpy.linalg.LinAlgError`` if K is not
+    positive definite."""
+    inverse = np.linalg.inv(np.linalg.cholesky(np.asarray(stiffness, dtype=float)))
+    reduced = inverse @ np.asarray(mass, dtype=float) @ inverse.T
+    mu, vectors = np.linalg.eigh(0.5 * (reduced + reduced.T))
+    mu, vectors = mu[::-1], vectors[:, ::-1]
+    return 1.0 / mu, (inverse.T @ vectors) / np.sqrt(mu)
 
 
 def _eigvalsh_reduced(a: np.ndarray, lower: np.ndarray) -> np.ndarray:
