@@ -72,14 +72,15 @@ def snapshot(st, state, u, vel, acc):
                 mid_disp=mn @ u[md], mid_acc=mn @ acc[md])
 
 
-def compare_crossing(st):
+def compare_crossing(st, modal_basis=True):
     """Integrate the whole pass both ways; max errors relative to each quantity's peak.
 
     Returns (free-running errors, one-step errors), dicts over QUANTITIES.  The
     free-running kernel is called once per sensor sample with ``count = substeps``, as
     ``advance`` would; the one-step kernel starts every internal step from the numpy state.
+    ``modal_basis``: as :func:`stepper_tables` (False: the banded step on the nodal DOFs).
     """
-    args = stepper_tables(st)
+    args = stepper_tables(st, modal_basis)
     free = kernel_state(st)
     err_free = dict.fromkeys(QUANTITIES, 0.0)
     err_local = dict.fromkeys(QUANTITIES, 0.0)
@@ -116,10 +117,21 @@ FREE_SMALL = dict(dict.fromkeys(_DISP, 1e-10), vv=1e-9, vel=1e-8, av=1e-8, **dic
 FREE_160 = dict(dict.fromkeys(_DISP, 3e-8), vv=3e-8, vel=1e-6, av=3e-8, **dict.fromkeys(_ACC, 1e-5))
 STEP_SMALL = dict(dict.fromkeys(_DISP, 1e-13), vv=3e-12, vel=1e-9, av=1e-9, **dict.fromkeys(_ACC, 1e-7))
 STEP_160 = dict(dict.fromkeys(_DISP, 2e-11), vv=1e-11, vel=1e-7, av=1e-9, **dict.fromkeys(_ACC, 1e-5))
+# A finite element bridge in its own modal basis (the compiled default up to
+# MODAL_FE_MAX_DOFS) does not share the numpy path's rounding: the numpy path forms
+# K̂ = K + a0 M, whose rounding (ε·a0 M) shifts the first mode's stiffness by ~2e-11,
+# and drifts from the exact discrete solution by 1.1e-10 of the deflection over the
+# paper crossing, where the modal basis drifts by 7e-12 (test_beam, extended precision).
+# The free-running difference of the displacements is then the numpy path's own drift.
+FREE_MODAL_DISP = 3e-10
 
 
-def check(st, free_tol=FREE_SMALL, step_tol=STEP_SMALL):
-    free, local = compare_crossing(st)
+def check(st, free_tol=FREE_SMALL, step_tol=STEP_SMALL, modal_basis=True):
+    """Compare a crossing both ways (:func:`compare_crossing`) within the tolerances; the
+    displacements of the modal basis's free run within :data:`FREE_MODAL_DISP` at least."""
+    if stepper_tables(st, modal_basis).modal_fe:
+        free_tol = dict(free_tol, **{q: max(free_tol[q], FREE_MODAL_DISP) for q in _DISP})
+    free, local = compare_crossing(st, modal_basis)
     size = f"{st.bridge.n_dof:4d} DOFs"
     print(f"\n{size} free: " + " ".join(f"{q}={free[q]:.1e}" for q in QUANTITIES))
     print(f"{size} step: " + " ".join(f"{q}={local[q]:.1e}" for q in QUANTITIES))
@@ -226,7 +238,7 @@ def test_mismatched_tables_are_rejected():
     """Banded matrices of different shapes (a damping matrix of another bandwidth) or
     state vectors of the wrong size are refused, not read out of bounds."""
     st = make_stepper(elements=4, bridge_zeta=0.02)
-    args = stepper_tables(st)
+    args = stepper_tables(st, modal_basis=False)
     with pytest.raises(ValueError):
         advance_steps(0, 1, *kernel_state(st), args._replace(damping=np.ascontiguousarray(args.damping[:1])))
     state, u, vel, acc = kernel_state(st)
@@ -244,16 +256,19 @@ def test_step_range_is_checked():
 
 
 # ------------------------------------------------------------------ whole crossings
-def test_undamped_smooth_road():
+@pytest.mark.parametrize("modal_basis", [True, False], ids=["modal basis", "banded"])
+def test_undamped_smooth_road(modal_basis):
     st = make_stepper(elements=40, road=Flat())
     assert st._mass_shift == 0.0 and st._velocity_shift == 0.0 and st.vehicle.suspension_damping == 0.0
-    check(st)
+    assert stepper_tables(st, modal_basis).modal_fe == modal_basis
+    check(st, modal_basis=modal_basis)
 
 
-def test_damped_bridge_and_vehicle_sine_road():
+@pytest.mark.parametrize("modal_basis", [True, False], ids=["modal basis", "banded"])
+def test_damped_bridge_and_vehicle_sine_road(modal_basis):
     st = make_stepper(elements=40, bridge_zeta=0.02, vehicle_zeta=0.2, road=SineProfile(0.001, 2.0))
     assert st._mass_shift != 0.0 and st._velocity_shift != 0.0 and st.vehicle.suspension_damping > 0.0
-    check(st)
+    check(st, modal_basis=modal_basis)
 
 
 @pytest.mark.parametrize("elements, tol", [(1, (FREE_SMALL, STEP_SMALL)), (40, (FREE_SMALL, STEP_SMALL)),
@@ -300,7 +315,8 @@ def test_modal_bridge_sines_evaluated_in_the_step():
     check(st)
 
 
-def test_damaged_fe_bridge_wheel_model():
+@pytest.mark.parametrize("modal_basis", [True, False], ids=["modal basis", "banded"])
+def test_damaged_fe_bridge_wheel_model(modal_basis):
     """A mesh conforming to a damage zone (elements of unequal length) and the wheel model's
     contact moment (load vector {N} + Δx{N'} differs from {N})."""
     from vbi_ros.physics.bridge import DamageZone
@@ -311,7 +327,24 @@ def test_damaged_fe_bridge_wheel_model():
     st = make_stepper(bridge=b, vehicle_zeta=0.2, road=SineRoad(0.002, 0.4), start=-1.0, duration=3.0,
                       substeps=2, vehicle_model="wheel_two_mass")
     assert np.abs(st.moment_offset).max() > 1e-3          # the contact moment is at work
-    check(st)
+    check(st, modal_basis=modal_basis)
+
+
+def test_fe_bridge_runs_in_its_modal_basis_up_to_a_size():
+    """The compiled step takes a mesh of at most MODAL_FE_MAX_DOFS DOFs in its modal basis
+    (the state goes in as Φᵀ[m_b]u and comes back as Φq, the identity to round-off); a
+    finer mesh, or ``modal_basis=False``, takes the banded step."""
+    from vbi_ros.physics._fast import MODAL_FE_MAX_DOFS
+
+    st = make_stepper(elements=40)
+    args = stepper_tables(st)
+    n = st.bridge.n_dof
+    assert args.modal_fe and args.modes.shape == (n + 1, n) and args.to_modal.shape == (n, n)
+    u = np.random.default_rng(3).standard_normal(n)
+    assert np.allclose(args.modes[:n] @ (args.to_modal @ u), u, rtol=0, atol=1e-13 * np.abs(u).max())
+    assert not stepper_tables(st, modal_basis=False).modal_fe
+    fine = make_stepper(elements=MODAL_FE_MAX_DOFS // 2 + 1)
+    assert fine.bridge.n_dof > MODAL_FE_MAX_DOFS and not stepper_tables(fine).modal_fe
 
 
 def test_fe_shapes_evaluated_in_the_step():
@@ -326,7 +359,7 @@ def test_fe_shapes_evaluated_in_the_step():
               Bridge(30.0, 27.5e9, 0.175, 1000.0, 40, 0.02, damage=(DamageZone(7.1, 9.4, 0.5),))):
         veh = Vehicle("two_mass", 1500.0, 150.0, 170e3, 0.2, 0.3, 5.0, -2.0)
         fast = VbiStepper(b, veh, SineProfile(0.001, 2.0), time_step=1e-3, duration=8.0, method="fast")
-        args = stepper_tables(fast)
+        args = stepper_tables(fast, modal_basis=False)
         assert fast._shapes_in_step and fast._shape_tables is None and args.hermite_shapes
         assert args.N.shape == (1, 1, 4) and args.nodes.shape == b.nodes.shape
         assert (args.element_length > 0.0) == b.uniform

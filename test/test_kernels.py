@@ -17,7 +17,7 @@ from ros_helpers import processes_with  # noqa: E402
 from vbi_ros import kernels  # noqa: E402
 
 #: the step of each bridge class the simulator chooses (vbi_ros.physics._fast._run)
-STEP_KERNELS = {"_fast._run_band3", "_fast._run_sine", "_fast._run_diagonal"}
+STEP_KERNELS = {"_fast._run_band3", "_fast._run_modal_fe", "_fast._run_sine", "_fast._run_diagonal"}
 #: the road: harmonic sums, concave envelope, envelope search on a rough road
 ROAD_KERNELS = {"_road_fast.harmonic_derivatives", "_road_fast.envelope_concave",
                 "_road_fast.window_candidates", "_road_fast.refine_newton"}

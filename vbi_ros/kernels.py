@@ -18,9 +18,10 @@ called the kernels with (14-17 s here once numba's cache is warm; a run with oth
 after a kernel source changed, uses numba as before).  A fresh ``vbi-simulate`` of the
 paper case then takes 0.4 s instead of 1.2-1.5 s (docs/performance.md).
 
-The cases compile: the finite element step with the anti-alias filter and the ISO 8608
-road kernels (harmonic sums, the concave envelope, and on a rough road the envelope
-search: Taylor tiles, lattice candidates, Newton refinement), the modal step on sine
+The cases compile: the finite element step in the mesh's modal basis with the anti-alias
+filter and the ISO 8608 road kernels (harmonic sums, the concave envelope, and on a rough
+road the envelope search: Taylor tiles, lattice candidates, Newton refinement), the
+banded finite element step of a mesh too fine for the modal basis, the modal step on sine
 modes, and the modal step on tabled (damaged) modes.  :func:`compiled_kernels` names the
 compiled functions a process holds, so each case can report what it compiled.
 
@@ -54,9 +55,12 @@ CASE_DURATION = 0.05
 #: passes only add the road kernels they need (no kernel is compiled by two cases)
 KERNEL_CASES: dict[str, tuple[dict[str, Any], ...]] = {
     "finite elements (ISO 8608 roads A and H: concave envelope, envelope search)": (
-        {"road.profile": "iso8608", "road.iso_class": "A", "solver.substeps": 4},   # the paper's: anti-alias filter
-        {"road.profile": "iso8608", "road.iso_class": "H", "imu.sampling": "point"},
+        # the paper's mesh (in its modal basis) and sensors (anti-alias filter)
+        {"road.profile": "iso8608", "road.iso_class": "A", "solver.substeps": 4, "bridge.elements": 40},
+        {"road.profile": "iso8608", "road.iso_class": "H", "imu.sampling": "point", "bridge.elements": 40},
     ),
+    # more DOFs than the modal basis takes (_fast.MODAL_FE_MAX_DOFS): the banded step
+    "finite elements, a fine mesh (banded step)": ({"road.profile": "smooth", "bridge.elements": 220},),
     "modal, sine modes": ({"bridge.model": "modal", "road.profile": "smooth"},),
     "modal, damaged (tabled modes)": ({"bridge.model": "modal", "road.profile": "smooth",
                                        "bridge.damage.start": [10.0], "bridge.damage.end": [12.0],

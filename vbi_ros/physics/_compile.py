@@ -25,7 +25,8 @@ import sys
 import threading
 from typing import Any, Callable
 
-__all__ = ["Kernel", "njit", "njit_contract", "inline", "use_compiler", "compiler_available", "compiler_started"]
+__all__ = ["Kernel", "njit", "njit_contract", "njit_vector", "inline", "use_compiler", "compiler_available",
+           "compiler_started"]
 
 #: numba is installed (found, not imported)
 _AVAILABLE = importlib.util.find_spec("numba") is not None
@@ -84,6 +85,12 @@ def njit_contract(fn: Callable):
     """:func:`njit` with floating-point contraction: a*b + c may become one fused
     multiply-add (one rounding instead of two; no reassociation)."""
     return _record(fn, {"cache": True, "fastmath": {"contract"}})
+
+
+def njit_vector(fn: Callable):
+    """:func:`njit_contract` that may also reassociate sums, so that sums over many terms
+    vectorise (the rounding of a sum then depends on the compiled code)."""
+    return _record(fn, {"cache": True, "fastmath": {"contract", "reassoc"}})
 
 
 def inline(fn: Callable):

@@ -29,7 +29,16 @@ from the shape: 3 for the finite element bridge, 0 for the diagonal modal one):
 Over a whole crossing the round-off differences from the numpy path are amplified by the
 undamped high-frequency modes of the average-acceleration scheme just as a 1-ulp
 perturbation of the numpy path itself is (see the test module).  The compiled run allows
-floating-point contraction (a*b + c as one fused multiply-add), nothing else.
+floating-point contraction (a*b + c as one fused multiply-add), nothing else, except:
+
+* a finite element mesh of at most :data:`MODAL_FE_MAX_DOFS` DOFs without an explicit
+  damping matrix is stepped in its own modal basis (``Bridge.modal_basis``, every mode:
+  the same discrete model), where mass, damping and K̂ are diagonal and no solve chain is
+  left (:func:`_run_modal_fe`, whose sums may be reassociated so that they vectorise).
+  The state goes in as q = Φᵀ[m_b]u and comes back as u = Φq (:func:`to_modal`,
+  :func:`from_modal`; ``VbiStepper`` keeps q between calls).  This run is closer to the
+  exact discrete solution than the numpy path (which rounds K̂ = K + a0 M as it forms
+  it): 7e-12 against 1.1e-10 of the deflection over the paper crossing (test_beam).
 
 :func:`stepper_tables` collects the tables and constants of a ``VbiStepper`` in one
 :class:`StepperTables`; :func:`fast_available` tells whether numba can be imported, so
@@ -46,11 +55,12 @@ from ._compile import compiler_available, use_compiler
 from ._compile import inline as _inline
 from ._compile import njit as _njit
 from ._compile import njit_contract as _njit_contract
+from ._compile import njit_vector as _njit_vector
 
 __all__ = ["fast_available", "start_compiler", "advance_steps", "record_samples", "sample_row", "StepperTables",
            "stepper_tables", "SensorFilter", "sosfilt_row", "sample_columns", "sbmv_upper", "unit_factor", "unit_solve",
            "unit_solve2", "sine_multiples", "sine_contact_shapes", "MODE_BLOCK", "hermite_values",
-           "hermite_contact_shapes"]
+           "hermite_contact_shapes", "to_modal", "from_modal"]
 
 
 class StepperTables(NamedTuple):
@@ -142,6 +152,9 @@ class StepperTables(NamedTuple):
     keff_chol: np.ndarray
     unit_factor: np.ndarray
     pivot_inverse: np.ndarray
+    modal_fe: bool
+    modes: np.ndarray
+    to_modal: np.ndarray
     has_damping: bool
     mass_shift: float
     damping_scale: float
@@ -598,13 +611,20 @@ def advance_steps(k_start, count, state, u, vel, acc, t):
     as a constant, any other as a run-time value).
     """
     _check(count, k_start, state, u, vel, acc, t)
+    if t.modal_fe:
+        q = to_modal(t, u, vel, acc)
+        _run(k_start, 1, count, state, *q, np.empty(0, np.int64), np.empty(0), np.empty((1, 0)), False, t,
+             _NO_FILTER)
+        for qi, a in zip(q, (u, vel, acc)):
+            from_modal(t, qi, a)
+        return
     _run(k_start, 1, count, state, u, vel, acc, np.empty(0, np.int64), np.empty(0), np.empty((1, 0)), False, t,
          _NO_FILTER)
 
 
 #: where :func:`_advance` takes each step's contact shapes from (a compile-time constant):
 #: the tables, the sine modes evaluated in the step, the Hermitian elements evaluated in it
-TABLE_SHAPES, SINE_SHAPES, HERMITE_SHAPES = 0, 1, 2
+TABLE_SHAPES, SINE_SHAPES, HERMITE_SHAPES, MODAL_FE_SHAPES = 0, 1, 2, 3
 
 
 def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
@@ -618,7 +638,9 @@ def _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out,
     compiled in), any other bandwidth, or tables, as a run-time value; chosen here, in
     Python, so that a run compiles only the class it uses."""
     ku = t.mass.shape[0] - 1
-    if ku == 0:
+    if t.modal_fe:
+        run = _run_modal_fe
+    elif ku == 0:
         run = _run_sine if t.sine_shapes else _run_diagonal
     else:
         run = _run_band3 if ku == 3 and t.hermite_shapes else _run_band
@@ -631,6 +653,14 @@ def _run_band3(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n
     evaluated in the step."""
     _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 3,
              HERMITE_SHAPES)
+
+
+@_njit_vector
+def _run_modal_fe(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt):
+    """:func:`_run` for the finite element bridge in its own modal basis: diagonal, dense
+    contact vectors from the Hermitian shapes and the modes, sums reassociated."""
+    _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, record, t, filt, 0,
+             MODAL_FE_SHAPES)
 
 
 @_njit_contract
@@ -698,7 +728,7 @@ def _solve_small(a, b, x, size):
 
 
 @_inline
-def _woodbury1(l, k1, y, w, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed, coupling, a0, a1, width):
+def _woodbury1(l, k1, y, w, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed, coupling, a0, a1, width, dense):
     """:func:`_woodbury` for one active contact ``l`` (Sherman-Morrison; scalars only);
     ``k1``: the row of ``dofs``, ``N``, ``N1``, ``N2`` that holds this step's shapes."""
     vl = speed[l]
@@ -711,7 +741,7 @@ def _woodbury1(l, k1, y, w, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, sp
     w1 = 0.0
     w2 = 0.0
     for i in range(width):
-        d = dofs[k1, l, i]
+        d = i if dense else dofs[k1, l, i]
         r0 = N[k1, l, i]
         r1 = a1 * r0 + vl * N1[k1, l, i]
         r2 = a0 * r0 + two_a1_v * N1[k1, l, i] + vl * vl * N2[k1, l, i]
@@ -814,6 +844,16 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     else:
         dofs, N, N1, N2 = t.dofs, t.N, t.N1, t.N2
     element_length, nodes, free_index = t.element_length, t.nodes, t.free_index
+    dense = shapes == MODAL_FE_SHAPES
+    modes = t.modes
+    if dense:       # the element's 4 Hermitian values, combined with the modes into dense rows
+        fd, fN, fN1, fN2 = np.empty((2, r, 4), np.int64), np.empty((2, r, 4)), np.empty((2, r, 4)), np.empty((2, r, 4))
+        for row2 in range(2):
+            for j in range(r):
+                for i in range(width):
+                    dofs[row2, j, i] = i
+    else:
+        fd, fN, fN1, fN2 = dofs, N, N1, N2
     on_bridge, lift, lift_slope, lift_curvature = t.on_bridge, t.lift, t.lift_slope, t.lift_curvature
     a0, a1, a2, a3, a4, a5 = t.a0, t.a1, t.a2, t.a3, t.a4, t.a5
     speed, weight, direct, coupling, response = t.speed, t.static_load, t.direct, t.coupling, t.response
@@ -849,8 +889,19 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     if n_samples * substeps > 0:     # the first step's shapes (each later step's come ahead)
         if shapes == SINE_SHAPES:
             _sine_step(k_start + 1, 0, contact_x, length, dofs, N, N1, N2)
-        elif shapes == HERMITE_SHAPES:
-            _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index, n, dofs, N, N1, N2)
+        elif shapes == HERMITE_SHAPES or dense:
+            _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index,
+                          modes.shape[0] - 1 if dense else n, fd, fN, fN1, fN2)
+        if dense:
+            for j in range(r):
+                for i in range(width):
+                    N[0, j, i] = ((fN[0, j, 0] * modes[fd[0, j, 0], i] + fN[0, j, 1] * modes[fd[0, j, 1], i])
+                                  + fN[0, j, 2] * modes[fd[0, j, 2], i]) + fN[0, j, 3] * modes[fd[0, j, 3], i]
+                    N1[0, j, i] = ((fN1[0, j, 0] * modes[fd[0, j, 0], i] + fN1[0, j, 1] * modes[fd[0, j, 1], i])
+                                   + fN1[0, j, 2] * modes[fd[0, j, 2], i]) + fN1[0, j, 3] * modes[fd[0, j, 3], i]
+                    N2[0, j, i] = ((fN2[0, j, 0] * modes[fd[0, j, 0], i] + fN2[0, j, 1] * modes[fd[0, j, 1], i])
+                                   + fN2[0, j, 2] * modes[fd[0, j, 2], i]) + fN2[0, j, 3] * modes[fd[0, j, 3], i]
+    ground = modes.shape[0] - 1 if dense else n      # the modes' zero row, or the ground DOF
     for sample in range(n_samples):
         row = out[sample] if record else out[0]
         for sub in range(substeps):
@@ -877,7 +928,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 n1_vb = 0.0
                 if on_bridge[k1, j]:
                     for i in range(width):
-                        d = dofs[ks, j, i]
+                        d = i if dense else dofs[ks, j, i]
                         n_vb += N[ks, j, i] * vbar[d]
                         n_ab += N[ks, j, i] * abar[d]
                         n1_vb += N1[ks, j, i] * vbar[d]
@@ -908,7 +959,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # as much (reference counts per call).  The same functions, the same bits.
             if shapes == SINE_SHAPES and k1 + 1 < contact_x.shape[0]:
                 _sine_step(k1 + 1, 1 - ks, contact_x, length, dofs, N, N1, N2)
-            elif shapes == HERMITE_SHAPES and k1 + 1 < contact_x.shape[0]:
+            elif (shapes == HERMITE_SHAPES or dense) and k1 + 1 < contact_x.shape[0]:
                 nr = 1 - ks
                 for j in range(r):
                     x = contact_x[k1 + 1, j]
@@ -918,15 +969,24 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                     for i in range(4):
                         d = free_index[2 * e + i]
                         if d < 0 or not on:
-                            dofs[nr, j, i] = n
-                            N[nr, j, i] = 0.0
-                            N1[nr, j, i] = 0.0
-                            N2[nr, j, i] = 0.0
+                            fd[nr, j, i] = ground
+                            fN[nr, j, i] = 0.0
+                            fN1[nr, j, i] = 0.0
+                            fN2[nr, j, i] = 0.0
                         else:
-                            dofs[nr, j, i] = d
-                            N[nr, j, i] = values[i][0]
-                            N1[nr, j, i] = values[i][1]
-                            N2[nr, j, i] = values[i][2]
+                            fd[nr, j, i] = d
+                            fN[nr, j, i] = values[i][0]
+                            fN1[nr, j, i] = values[i][1]
+                            fN2[nr, j, i] = values[i][2]
+                    if dense:
+                        e0, e1, e2, e3 = fd[nr, j, 0], fd[nr, j, 1], fd[nr, j, 2], fd[nr, j, 3]
+                        for i in range(width):
+                            N[nr, j, i] = ((fN[nr, j, 0] * modes[e0, i] + fN[nr, j, 1] * modes[e1, i])
+                                           + fN[nr, j, 2] * modes[e2, i]) + fN[nr, j, 3] * modes[e3, i]
+                            N1[nr, j, i] = ((fN1[nr, j, 0] * modes[e0, i] + fN1[nr, j, 1] * modes[e1, i])
+                                            + fN1[nr, j, 2] * modes[e2, i]) + fN1[nr, j, 3] * modes[e3, i]
+                            N2[nr, j, i] = ((fN2[nr, j, 0] * modes[e0, i] + fN2[nr, j, 1] * modes[e1, i])
+                                            + fN2[nr, j, 2] * modes[e2, i]) + fN2[nr, j, 3] * modes[e3, i]
             if na == 0:
                 _unit_solve(vf, pinv, y, ku)
             elif na == 1:   # one contact on the deck (the paper's case): Sherman-Morrison
@@ -935,11 +995,11 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                     w1[i] = 0.0
                 off = moment_offset[k1, j]
                 for i in range(width):     # {p} = {N} + Δx{N'}
-                    w1[dofs[ks, j, i]] = N[ks, j, i] + off * N1[ks, j, i]
+                    w1[i if dense else dofs[ks, j, i]] = N[ks, j, i] + off * N1[ks, j, i]
                 _unit_solve2(vf, pinv, y, w1, ku)
                 w1[n] = 0.0
                 _woodbury1(j, ks, y, w1, vbar, velocity_shift, c, cw, nq, dofs, N, N1, N2, speed,
-                           coupling, a0, a1, width)
+                           coupling, a0, a1, width, dense)
             else:
                 # right-hand sides {p_j} of the active contacts, scattered onto their DOFs
                 for a in range(na):
@@ -999,12 +1059,12 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # sensor columns go through the anti-alias filter at the integrator's rate
             # (the row of the last step is the one kept)
             if record and sub == substeps - 1:
-                _sample_row(k1, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
+                _sample_row(k1, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2, dense)
                 if filtering:
                     _sosfilt_row(fsos, fstate, fcolumns, row)
             elif filtering:     # between sensor instants only what the filter reads
                 _sensor_inputs(k1, ks, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
-                               lift_curvature, speed, width)
+                               lift_curvature, speed, width, dense)
                 _sosfilt_row(fsos, fstate, fcolumns, row)
 
 
@@ -1066,9 +1126,43 @@ def sosfilt_row(sos, state, columns, row):
 
 
 # ------------------------------------------------------------------ glue
-def stepper_tables(stepper) -> StepperTables:
+#: the most DOFs of a finite element mesh that the compiled step runs in the mesh's own
+#: modal basis (dense n × n); larger meshes take the banded step.  Measured on the paper
+#: crossing (docs/performance.md, ninth round): with its basis cached the modal step's
+#: run took 0.83-0.90 of the banded one's from 80 to 400 DOFs; a mesh's first run, which
+#: computes the basis (O(n³)), 0.93-0.95 at 80 DOFs, 1.0 at 160 and 1.1-1.4 above
+MODAL_FE_MAX_DOFS = 160
+
+
+def to_modal(t, u, vel, acc):
+    """[q, q̇, q̈]: the bridge state (n + 1 entries, the last the ground's 0) in the modes of
+    ``t`` (``t.modal_fe``), q = Φᵀ[m_b]u, each with the ground's 0 appended."""
+    out = []
+    for a in (u, vel, acc):
+        q = np.zeros(a.shape[0])
+        q[:-1] = t.to_modal @ a[:-1]
+        out.append(q)
+    return out
+
+
+def from_modal(t, q, a):
+    """a[:n] = Φ q (in place): the physical state of modal coordinates q."""
+    a[:-1] = t.modes[:-1] @ q[:-1]
+
+
+def _modal_midspan(t, mid_dofs, mid_n):
+    """The midspan's (DOFs, weights) in the modes of ``t``: every mode, w_mid = Σ N Φ."""
+    weights = np.ascontiguousarray(mid_n @ t.modes[mid_dofs]) if mid_dofs.size else np.zeros(t.modes.shape[1])
+    return np.arange(t.modes.shape[1], dtype=np.int64), weights
+
+
+def stepper_tables(stepper, modal_basis: bool = True) -> StepperTables:
     """The :class:`StepperTables` of a ``VbiStepper`` (arrays C-contiguous, scalars float),
-    so that ``advance_steps(k, count, state, u, vel, acc, stepper_tables(st))``."""
+    so that ``advance_steps(k, count, state, u, vel, acc, stepper_tables(st))``.
+
+    A finite element bridge of at most :data:`MODAL_FE_MAX_DOFS` DOFs without an explicit
+    damping matrix runs in the mesh's own modal basis (``Bridge.modal_basis``), unless
+    ``modal_basis`` is False (the banded step on the nodal DOFs)."""
     s = stepper
     c = np.ascontiguousarray
     f64 = np.float64
@@ -1086,6 +1180,23 @@ def stepper_tables(stepper) -> StepperTables:
         nodes, free_index = c(b.nodes, dtype=f64), c(b.free_index, dtype=np.int64)
     else:
         element_length, nodes, free_index = 0.0, np.zeros(0), np.zeros(0, np.int64)
+    n = b.n_dof
+    modal = modal_basis and hermite and n <= MODAL_FE_MAX_DOFS and not s._has_damping
+    mass, damping, keff_chol = c(b.mass_banded, dtype=f64), c(b.damping_banded, dtype=f64), c(s._keff_chol, dtype=f64)
+    modes, to_modal = np.zeros((1, 0)), np.zeros((0, 0))
+    if modal:       # the mesh in its own modal basis (MODAL_FE_MAX_DOFS)
+        from .linalg import symmetric_from_banded
+
+        lam, phi = b.modal_basis()                        # M-orthonormal
+        modes = np.zeros((n + 1, n))
+        modes[:n] = phi
+        to_modal = c(phi.T @ symmetric_from_banded(b.mass_banded))
+        a_m, beta_k = float(b.damping_mass_factor), float(b.damping_stiffness_factor)
+        kh = (s.a0 + s.a1 * a_m) + (1.0 + s.a1 * beta_k) * lam
+        mass, damping, keff_chol = np.ones((1, n)), np.zeros((1, n)), np.sqrt(kh)[None, :].copy()
+        vf, pinv = np.ones((1, n)), c(1.0 / kh)
+        r = s._contact_x.shape[1]
+        dofs, N, N1, N2 = np.zeros((1, r, n), np.int64), *(np.zeros((1, r, n)) for _ in range(3))
     return StepperTables(
         dofs=c(dofs, dtype=np.int64), N=c(N, dtype=f64), N1=c(N1, dtype=f64),
         N2=c(N2, dtype=f64), moment_offset=c(s.moment_offset, dtype=f64),
@@ -1100,8 +1211,8 @@ def stepper_tables(stepper) -> StepperTables:
         response=c(s._response, dtype=f64), force_stiffness=c(s._force_stiffness, dtype=f64),
         force_damping=c(s._force_damping, dtype=f64), phi=c(s._phi, dtype=f64),
         coupling=c(s._coupling, dtype=f64), scan_dofs=int(s.scan.n_dofs), scan_contacts=int(s.scan.n_contacts),
-        mass=c(b.mass_banded, dtype=f64), damping=c(b.damping_banded, dtype=f64),
-        keff_chol=c(s._keff_chol, dtype=f64), unit_factor=vf, pivot_inverse=pinv, has_damping=bool(s._has_damping),
+        mass=mass, damping=damping, keff_chol=keff_chol, unit_factor=vf, pivot_inverse=pinv,
+        modal_fe=modal, modes=c(modes), to_modal=to_modal, has_damping=bool(s._has_damping),
         mass_shift=float(s._mass_shift), damping_scale=float(s._damping_scale),
         velocity_shift=float(s._velocity_shift))
 
@@ -1122,19 +1233,19 @@ def sample_row(k, state, u, vel, acc, mid_dofs, mid_n, row, t):
         dofs, N, N1, N2 = (np.empty((1, r, width), np.int64), np.empty((1, r, width)), np.empty((1, r, width)),
                            np.empty((1, r, width)))
         _sine_step(k, 0, t.contact_x, t.bridge_length, dofs, N, N1, N2)
-        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
+        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2, False)
     elif t.hermite_shapes:
         r = t.dofs.shape[1]
         dofs, N, N1, N2 = np.empty((1, r, 4), np.int64), np.empty((1, r, 4)), np.empty((1, r, 4)), np.empty((1, r, 4))
         _hermite_step(k, 0, t.contact_x, t.bridge_length, t.element_length, t.nodes, t.free_index, t.mass.shape[1],
                       dofs, N, N1, N2)
-        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2)
+        _sample_row(k, 0, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2, False)
     else:
-        _sample_row(k, k, state, u, vel, acc, mid_dofs, mid_n, row, t, t.dofs, t.N, t.N1, t.N2)
+        _sample_row(k, k, state, u, vel, acc, mid_dofs, mid_n, row, t, t.dofs, t.N, t.N1, t.N2, False)
 
 
 @_inline
-def _sensor_inputs(k, ks, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_curvature, speed, width):
+def _sensor_inputs(k, ks, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift_curvature, speed, width, dense):
     """The entries of :func:`_sample_row` the sensor filter reads, at internal step k (its
     contact shapes in row ``ks`` of ``dofs``, ``N``, ``N1``, ``N2``):
     ż and z̈ of the scanning vehicle's DOFs and each of its contacts' ü (the arrays passed
@@ -1147,14 +1258,14 @@ def _sensor_inputs(k, ks, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift
         v = speed[j]
         acc_u = 0.0
         for i in range(width):
-            d = dofs[ks, j, i]
+            d = i if dense else dofs[ks, j, i]
             acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
         acc_u += v * v * lift_curvature[k, j]
         row[base + 4 * j + 2] = acc_u
 
 
 @_inline
-def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2):
+def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2, dense):
     """The scanning vehicle's sensor quantities at internal step k (its contact shapes
     in row ``ks`` of ``dofs``, ``N``, ``N1``, ``N2``) into ``row``
     (:func:`sample_columns` entries): its DOFs' z, then ż, then z̈; per contact j the
@@ -1177,7 +1288,7 @@ def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1,
         vel_u = 0.0
         acc_u = 0.0
         for i in range(width):
-            d = dofs[ks, j, i]
+            d = i if dense else dofs[ks, j, i]
             disp += N[ks, j, i] * u[d]
             vel_u += N[ks, j, i] * vel[d] + v * N1[ks, j, i] * u[d]
             acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
@@ -1205,7 +1316,8 @@ def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1,
     row[base + 2] = ma
 
 
-def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, t, filt=None):
+def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, t, filt=None,
+                   modal_state=False):
     """``n_samples`` sensor periods of ``substeps`` steps each, recording after each one.
 
     Same arithmetic as ``VbiStepper.advance``: :func:`advance_steps` then
@@ -1213,7 +1325,11 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
     ``t`` is the :class:`StepperTables`.  With a :class:`SensorFilter` ``filt`` the row is
     formed after every internal step and its ``filt.columns`` pass through the filter
     (state carried in ``filt.state``); row i holds the filtered values at the sample's
-    last step.
+    last step.  Tables in the modal basis (``t.modal_fe``) take the physical state and
+    give it back, through :func:`to_modal` and :func:`from_modal`; with ``modal_state``
+    ``u``, ``vel`` and ``acc`` are the modal coordinates already (kept by the caller
+    from one call to the next, so that a run in pieces is the run in one call, bit for
+    bit).
     """
     _check(n_samples * substeps, k_start, state, u, vel, acc, t)
     if out.shape[0] < n_samples or out.shape[1] != sample_columns(t.scan_dofs, t.scan_contacts):
@@ -1223,6 +1339,13 @@ def record_samples(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, m
     elif filt.sos.shape[1] != 6 or filt.state.shape != (filt.sos.shape[0], 2, filt.columns.shape[0]) \
             or (filt.columns.size and (filt.columns.min() < 0 or filt.columns.max() >= out.shape[1])):
         raise ValueError("record_samples: sensor filter of inconsistent shapes")
+    if t.modal_fe:
+        q = (u, vel, acc) if modal_state else to_modal(t, u, vel, acc)
+        _run(k_start, n_samples, substeps, state, *q, *_modal_midspan(t, mid_dofs, mid_n), out, True, t, filt)
+        if not modal_state:
+            for qi, a in zip(q, (u, vel, acc)):
+                from_modal(t, qi, a)
+        return
     _run(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, out, True, t, filt)
 
 

@@ -42,7 +42,8 @@ __all__ = ["ENTRY_POINTS", "ENVIRONMENT_SWITCH", "functions_of", "choose", "func
 
 #: the kernels called from Python (module, function): what the extension exports
 ENTRY_POINTS = (
-    ("_fast", "_run_band3"), ("_fast", "_run_diagonal"), ("_fast", "_run_sine"), ("_fast", "_run_band"),
+    ("_fast", "_run_band3"), ("_fast", "_run_modal_fe"), ("_fast", "_run_diagonal"), ("_fast", "_run_sine"),
+    ("_fast", "_run_band"),
     ("_fast", "sample_row"), ("_fast", "sosfilt_row"), ("_fast", "sine_multiples"), ("_fast", "sine_contact_shapes"),
     ("_road_fast", "harmonic_derivatives"), ("_road_fast", "tile_values"), ("_road_fast", "tile_derivatives"),
     ("_road_fast", "envelope_concave"), ("_road_fast", "window_candidates"), ("_road_fast", "refine_newton"),

@@ -478,6 +478,7 @@ class VbiStepper:
         self.u = np.zeros(n + 1)
         self.vel = np.zeros(n + 1)
         self.acc = np.zeros(n + 1)
+        self._modal_state = None                # the compiled modal-basis step's (q, q̇, q̈)
         u0 = self.lift[0]
         ud0 = self._speed * self.lift_slope[0]
         zs = self._zs
@@ -732,7 +733,7 @@ class VbiStepper:
         sample row (:func:`._fast.sample_row`) after each, float64 (max(count, 1), columns);
         ``filtered``: the sensor columns through the anti-alias filter, fed with the row
         of every internal step (the compiled kernel does it inside its loop)."""
-        from ._fast import SensorFilter, record_samples, sample_columns, sample_row, sosfilt_row
+        from ._fast import SensorFilter, from_modal, record_samples, sample_columns, sample_row, sosfilt_row, to_modal
 
         tables = self._tables()
         out = np.empty((max(count, 1), sample_columns(self.scan.n_dofs, self.scan.n_contacts)))
@@ -745,6 +746,16 @@ class VbiStepper:
                 state = self._filter_zi_unit[:, :, None] * out[0, self._filter_columns][None, None, :]
                 self._filter = SensorFilter(self._filter_sos, np.ascontiguousarray(state), self._filter_columns)
                 sosfilt_row(*self._filter, out[0])
+            return out
+        if self.method == "fast" and tables.modal_fe:
+            # the bridge's state lives in its modes from call to call (a run in pieces is
+            # the run in one call, bit for bit); u, vel, acc follow it for their readers
+            if self._modal_state is None:
+                self._modal_state = to_modal(tables, self.u, self.vel, self.acc)
+            record_samples(self.k, count, self.substeps, self._zs, *self._modal_state, *mid, out, tables, filt, True)
+            for q, a in zip(self._modal_state, (self.u, self.vel, self.acc)):
+                from_modal(tables, q, a)
+            self.k += count * self.substeps
             return out
         if self.method == "fast":
             record_samples(self.k, count, self.substeps, self._zs, self.u, self.vel, self.acc, *mid, out, tables,
