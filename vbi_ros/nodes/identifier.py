@@ -286,9 +286,11 @@ class Identifier(Node):
         (held until its first fix), then into the identifier."""
         if not self._values["use_odometry"]:
             self._analyse(t, value)
-            return
-        for sample in self._gate.push(t, value):
-            self._gated_sample(*sample)
+        elif self._gate.fix is not None:        # the stream's usual case: no list made
+            self._gated_sample(t, value)
+        else:
+            for sample in self._gate.push(t, value):
+                self._gated_sample(*sample)
 
     def _gated_sample(self, t: float, value: float) -> None:
         """A sample the odometry has placed: analysed on the bridge; leaving it ends the crossing."""
