@@ -81,6 +81,20 @@ def feed(node, executor, pub, samples, speed=2.0, burst=20, extra=None):
                 time.sleep(ahead)
 
 
+def odometry(pub, t0, x0, v, first=0):
+    """``extra`` of :func:`feed`: 50 Hz odometry on ``pub`` of a vehicle at x = x0 + v (t − t0)
+    (m, m/s), from the sample ``first`` (index from t0) on."""
+    def publish(ti):
+        k = int(round((ti - t0) * FS))
+        if k >= first and k % 20 == 0:
+            m = Odometry()
+            m.header.stamp = imu(ti, 0.0).header.stamp
+            m.pose.pose.position.x = x0 + v * (ti - t0)
+            m.twist.twist.linear.x = v
+            pub.publish(m)
+    return publish
+
+
 def wait_connected(node, executor, pub, proc, timeout=20.0):
     ok = spin_until(executor, lambda: pub.get_subscription_count() > 0 or not proc.alive(), timeout)
     assert ok and proc.alive(), f"node did not come up:\n{proc.output()[1]}"
@@ -227,15 +241,7 @@ def test_odometry_defines_the_crossing_and_its_speed(ros, start):
     z = 9.81 + np.where(on, np.sin(2 * np.pi * (9.0 - half) * t) + np.sin(2 * np.pi * (9.0 + half) * t + 0.5),
                         np.sin(2 * np.pi * 23.0 * t))
 
-    def odom(ti):
-        k = int(round((ti - t0) * FS))
-        if k % 20 == 0:                       # 50 Hz odometry
-            m = Odometry()
-            m.header.stamp = imu(ti, 0.0).header.stamp
-            m.pose.pose.position.x = x0 + v * (ti - t0)
-            m.twist.twist.linear.x = v
-            odom_pub.publish(m)
-    feed(node, ex, pub, list(zip(t, z)), extra=odom)
+    feed(node, ex, pub, list(zip(t, z)), extra=odometry(odom_pub, t0, x0, v))
     # ends when the odometry says the vehicle left the bridge, not by the 5 s timeout
     assert spin_until(ex, lambda: len(late.msgs) > 0 and len(peaks.msgs) > 0, 3.0), proc.output()[1]
     assert np.array(late.msgs[-1].data) == pytest.approx([9.0], rel=1e-3)
@@ -269,15 +275,7 @@ def test_samples_before_the_first_odometry_wait_for_it(ros, start):
     on = int(np.count_nonzero((x >= 0.0) & (x <= 10.0)))
     z = 9.81 + np.sin(2 * np.pi * 7.0 * t)
 
-    def odom(ti):
-        k = int(round((ti - t0) * FS))
-        if k >= 400 and k % 20 == 0:          # 50 Hz odometry, from t0 + 0.4 s on
-            m = Odometry()
-            m.header.stamp = imu(ti, 0.0).header.stamp
-            m.pose.pose.position.x = x0 + v * (ti - t0)
-            m.twist.twist.linear.x = v
-            odom_pub.publish(m)
-    feed(node, ex, pub, list(zip(t, z)), extra=odom)
+    feed(node, ex, pub, list(zip(t, z)), extra=odometry(odom_pub, t0, x0, v, first=400))   # from t0 + 0.4 s
     assert spin_until(ex, lambda: any(diag_values(m)["crossings"] == "1" and diag_values(m)["off_bridge"] ==
                                       str(t.size - on) for m in diags.msgs), 5.0), \
         (proc.output()[1], [diag_values(m)["off_bridge"] for m in diags.msgs[-3:]])
