@@ -453,6 +453,10 @@ def unit_factor(chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _unit_solve(vf, pinv, x, ku):
     """x ← K̂⁻¹x (first n entries) from V and 1/D² (:func:`unit_factor`), any ``ku``."""
     n = vf.shape[1]
+    if ku == 0:     # diagonal: the same products, in a loop that vectorises (a backward one does not)
+        for i in range(n):
+            x[i] = x[i] * pinv[i]
+        return
     for j in range(n):
         tx = x[j]
         for m in range(ku, 0, -1):
@@ -474,6 +478,11 @@ def _unit_solve2(vf, pinv, x, z, ku):
     """x, z ← K̂⁻¹x, K̂⁻¹z: :func:`_unit_solve` on two columns, their chains interleaved
     (for ``ku`` = 3 with the previous rows in registers)."""
     n = vf.shape[1]
+    if ku == 0:     # as in _unit_solve
+        for i in range(n):
+            x[i] = x[i] * pinv[i]
+            z[i] = z[i] * pinv[i]
+        return
     if ku != 3 or n < 4:
         for j in range(n):
             tx = x[j]
