@@ -48,7 +48,7 @@ bag: setup bytecode
 	  $(VENV)/bin/vbi-scan config/paper.yaml --record bags/paper_crossing --json bags/paper_crossing.json
 
 # compile the simulator's numba kernels, one process per bridge class (vbi_ros/kernels.py):
-# ~1 min on 2 cores the first time, a few seconds once they are in the cache
+# 2-3 min on 2 cores the first time, a few seconds once they are in the cache
 kernels: setup bytecode
 	$(PY) -m vbi_ros.kernels
 
