@@ -855,6 +855,7 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
     element_length, nodes, free_index = t.element_length, t.nodes, t.free_index
     dense = shapes == MODAL_FE_SHAPES
     modes = t.modes
+    ground = modes.shape[0] - 1 if dense else mass.shape[1]     # the modes' zero row, or the ground DOF
     if dense:       # the element's 4 Hermitian values, combined with the modes into dense rows
         fd, fN, fN1, fN2 = np.empty((2, r, 4), np.int64), np.empty((2, r, 4)), np.empty((2, r, 4)), np.empty((2, r, 4))
         for row2 in range(2):
@@ -899,8 +900,8 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
         if shapes == SINE_SHAPES:
             _sine_step(k_start + 1, 0, contact_x, length, dofs, N, N1, N2)
         elif shapes == HERMITE_SHAPES or dense:
-            _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index,
-                          modes.shape[0] - 1 if dense else n, fd, fN, fN1, fN2)
+            _hermite_step(k_start + 1, 0, contact_x, length, element_length, nodes, free_index, ground,
+                          fd, fN, fN1, fN2)
         if dense:
             for j in range(r):
                 for i in range(width):
@@ -910,7 +911,6 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                                    + fN1[0, j, 2] * modes[fd[0, j, 2], i]) + fN1[0, j, 3] * modes[fd[0, j, 3], i]
                     N2[0, j, i] = ((fN2[0, j, 0] * modes[fd[0, j, 0], i] + fN2[0, j, 1] * modes[fd[0, j, 1], i])
                                    + fN2[0, j, 2] * modes[fd[0, j, 2], i]) + fN2[0, j, 3] * modes[fd[0, j, 3], i]
-    ground = modes.shape[0] - 1 if dense else n      # the modes' zero row, or the ground DOF
     for sample in range(n_samples):
         row = out[sample] if record else out[0]
         for sub in range(substeps):
@@ -1175,7 +1175,6 @@ def stepper_tables(stepper, modal_basis: bool = True) -> StepperTables:
     s = stepper
     c = np.ascontiguousarray
     f64 = np.float64
-    vf, pinv = unit_factor(s._keff_chol)
     b = s.bridge
     sine = bool(s._shapes_in_step) and bool(getattr(b, "sine_modes", False))
     hermite = bool(getattr(b, "hermite_elements", False))
@@ -1191,9 +1190,12 @@ def stepper_tables(stepper, modal_basis: bool = True) -> StepperTables:
         element_length, nodes, free_index = 0.0, np.zeros(0), np.zeros(0, np.int64)
     n = b.n_dof
     modal = modal_basis and hermite and n <= MODAL_FE_MAX_DOFS and not s._has_damping
-    mass, damping, keff_chol = c(b.mass_banded, dtype=f64), c(b.damping_banded, dtype=f64), c(s._keff_chol, dtype=f64)
-    modes, to_modal = np.zeros((1, 0)), np.zeros((0, 0))
-    if modal:       # the mesh in its own modal basis (MODAL_FE_MAX_DOFS)
+    if not modal:
+        mass, damping, keff_chol = c(b.mass_banded, dtype=f64), c(b.damping_banded, dtype=f64), c(s._keff_chol,
+                                                                                                   dtype=f64)
+        vf, pinv = unit_factor(s._keff_chol)
+        modes, to_modal = np.zeros((1, 0)), np.zeros((0, 0))
+    else:           # the mesh in its own modal basis (MODAL_FE_MAX_DOFS)
         from .linalg import symmetric_from_banded
 
         lam, phi = b.modal_basis()                        # M-orthonormal
