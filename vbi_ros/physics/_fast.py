@@ -1268,9 +1268,17 @@ def _sensor_inputs(k, ks, state, u, vel, acc, row, ms, rs, dofs, N, N1, N2, lift
     for j in range(rs):
         v = speed[j]
         acc_u = 0.0
-        for i in range(width):
-            d = i if dense else dofs[ks, j, i]
-            acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
+        if dense:       # reassociated (MODAL_FE_SHAPES): one sum per array (see _sample_row)
+            s_acc, s_vel, s_disp = 0.0, 0.0, 0.0
+            for i in range(width):
+                s_acc += N[ks, j, i] * acc[i]
+                s_vel += N1[ks, j, i] * vel[i]
+                s_disp += N2[ks, j, i] * u[i]
+            acc_u = s_acc + 2 * v * s_vel + v * v * s_disp
+        else:
+            for i in range(width):
+                d = dofs[ks, j, i]
+                acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
         acc_u += v * v * lift_curvature[k, j]
         row[base + 4 * j + 2] = acc_u
 
@@ -1298,11 +1306,29 @@ def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1,
         disp = 0.0
         vel_u = 0.0
         acc_u = 0.0
-        for i in range(width):
-            d = i if dense else dofs[ks, j, i]
-            disp += N[ks, j, i] * u[d]
-            vel_u += N[ks, j, i] * vel[d] + v * N1[ks, j, i] * u[d]
-            acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
+        if dense:
+            # the modal basis's step is compiled with reassociation (njit_vector), which
+            # lets LLVM also factor v and v² out of a mixed sum, differently in numba's
+            # JIT and its ahead-of-time pipeline (the prebuilt module differed from numba
+            # in the last bit of ü on a znver5 CPU): one plain sum per array leaves it
+            # only the order of each sum's terms, which both pipelines vectorise alike
+            n_u, n_vel, n_acc, n1_u, n1_vel, n2_u = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            for i in range(width):
+                n_u += N[ks, j, i] * u[i]
+                n_vel += N[ks, j, i] * vel[i]
+                n_acc += N[ks, j, i] * acc[i]
+                n1_u += N1[ks, j, i] * u[i]
+                n1_vel += N1[ks, j, i] * vel[i]
+                n2_u += N2[ks, j, i] * u[i]
+            disp = n_u
+            vel_u = n_vel + v * n1_u
+            acc_u = n_acc + 2 * v * n1_vel + v * v * n2_u
+        else:
+            for i in range(width):
+                d = dofs[ks, j, i]
+                disp += N[ks, j, i] * u[d]
+                vel_u += N[ks, j, i] * vel[d] + v * N1[ks, j, i] * u[d]
+                acc_u += N[ks, j, i] * acc[d] + 2 * v * N1[ks, j, i] * vel[d] + v * v * N2[ks, j, i] * u[d]
         disp += t.lift[k, j]
         vel_u += v * t.lift_slope[k, j]
         acc_u += v * v * t.lift_curvature[k, j]
