@@ -17,6 +17,7 @@ All loops are bounded in count and time; the whole module takes about a minute h
 """
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
@@ -186,11 +187,17 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
     assert "subscribers after" not in out + err          # it did wait for both of them
     assert stalled.alive(), "the stalled subscriber should still be sleeping"
     s = stamps(healthy.msgs)
-    print(f"stalled subscriber: last sample {last - first:.3f} s and simulator exit {ended - first:.2f} s "
-          f"after the first sample; "
+    published = re.search(r"1001 in ([0-9.]+) s of wall time", out + err)
+    assert published, out + err
+    print(f"stalled subscriber: the simulator published for {published[1]} s; last sample received "
+          f"{last - first:.3f} s and simulator exit {ended - first:.2f} s after the first sample; "
           f"healthy subscriber got {len(s)} samples, wall rate "
           f"{(len(s) - 1) / (healthy.received[-1] - healthy.received[0]):.1f} Hz")
-    assert last - first == pytest.approx(1.0, abs=0.05), "the stalled reader slowed the publishing down"
+    # the publishing itself, timed by the simulator (this process's own stalls on a loaded
+    # host delayed its receipt of the last sample by 0.11 s once); the healthy reader
+    # within 0.25 s of it
+    assert float(published[1]) == pytest.approx(1.0, abs=0.05), "the stalled reader slowed the publishing down"
+    assert last - first <= float(published[1]) + 0.25, "the healthy reader fell behind"
     assert ended - first <= exit_bound, f"simulator took {ended - first:.2f} s for a 1 s crossing"
     assert len(s) == 1001 and s[0] == 0 and contiguous(s), (len(s), steps(s))
     assert "1001 samples published" in out + err

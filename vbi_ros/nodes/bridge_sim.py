@@ -360,6 +360,7 @@ class BridgeSim(Node):
             elif self.pass_index:
                 self.stepper.reset()
             index = 0
+            first_pub = None                    # wall time of the pass's first sample
             while running():
                 s = self.stepper.advance()
                 if s is None:
@@ -381,6 +382,8 @@ class BridgeSim(Node):
                     last_pub = time.monotonic()     # release time of this group
                 in_group = (in_group + 1) % group
                 self.publish_sample(s, t, index)
+                if index == 0:
+                    first_pub = time.monotonic()
                 index += 1
                 if rtf == 0.0 and time.monotonic() - last_spin > SPIN_PERIOD:
                     executor.spin_once(timeout_sec=0.0)
@@ -389,7 +392,19 @@ class BridgeSim(Node):
             sim_offset += (self.stepper.n_samples) * self.dt
             self.pass_index += 1
             in_group = 0                        # a pass starts a group
-            self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published")
+            self.get_logger().info(f"pass {self.pass_index} done: {self.samples_published} samples published"
+                                   + pass_timing(index, self.dt, first_pub))
+
+
+def pass_timing(samples: int, dt: float, first_pub: float | None) -> str:
+    """The end of a pass's log line: the wall time from its first to its last sample
+    (s) and the real-time factor achieved over them, e.g. ``", 1001 in 1.000 s of wall
+    time (real-time factor 1.00)"``; empty for a pass of fewer than two samples."""
+    if first_pub is None or samples < 2:
+        return ""
+    wall = time.monotonic() - first_pub
+    rate = f"{(samples - 1) * dt / wall:.2f}" if wall > 0.0 else "inf"
+    return f", {samples} in {wall:.3f} s of wall time (real-time factor {rate})"
 
 
 def wait_for_release(executor, target: float, last_spin: float) -> float:

@@ -52,8 +52,10 @@ from ..threads import one_blas_thread
 #: ``{"signal": None}`` until SIGINT or SIGTERM arrives, then that signal's number
 STOP: dict = {"signal": None}
 #: before a publishing node's first message, its publishers' match counts must stay
-#: unchanged this long (s): :func:`wait_for_readers`
-SETTLE = 0.3
+#: unchanged this long (s): :func:`wait_for_readers`.  A loaded subscriber's process
+#: announces its readers one by one; gaps of 0.46 s between them were seen (a 2-core
+#: host at load 2-3), so 1 s, paid once per start
+SETTLE = 1.0
 
 #: node executable name -> module (``python -m <module>`` runs the same node); the one
 #: table used by the console scripts, ``vbi-scan`` and ``bench/soak.py``
