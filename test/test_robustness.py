@@ -203,6 +203,63 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
     assert "1001 samples published" in out + err
 
 
+CLOCK_COUNTER = """
+import signal, sys, time
+import rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+signal.signal(signal.SIGINT, signal.default_int_handler)
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+node = rclpy.create_node("clock_counter")
+qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+got = []
+node.create_subscription(Clock, "/clock", lambda data: got.append(time.monotonic()), qos, raw=True)
+print("clock_counter: subscribed", flush=True)
+start = time.monotonic()
+try:    # until argv[1] s without a message (from the first one, or from argv[2] s after the start)
+    while time.monotonic() - (got[-1] if got else start + float(sys.argv[2])) < float(sys.argv[1]):
+        rclpy.spin_once(node, timeout_sec=0.05)
+except KeyboardInterrupt:
+    pass
+print(f"clock_counter: {len(got)} messages", flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def test_clock_reaches_a_reader_that_was_stopped_at_the_end(ros, env, tmp_path, procs):
+    """A reliable ``/clock`` reader whose process is stopped (SIGSTOP: a recorder that
+    gets no core) through a 6 s crossing run as fast as possible, and continued 1.5 s
+    after its first sample, still gets all 6001 ``/clock`` messages: the simulator waits
+    for their acknowledgements (bridge_sim.ACK_TIMEOUT) as for the sensor streams'.  (The
+    stopped reader's transport queue cannot hold the stream, so the rest must be resent.)"""
+    node, ex = ros
+    counter = start_process([sys.executable, "-c", CLOCK_COUNTER, "2.0", "10.0"], env, tmp_path)
+    procs.append(counter)
+    assert wait_for_output(counter, "subscribed", START_TIMEOUT), counter.output()[1]
+    body = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+    try:
+        sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 0.0,
+                                                 "simulation.wait_for_subscribers": 1})
+        # stopped once matched, before the stream starts (launcher.SETTLE after the last
+        # match), continued after the stream has ended
+        assert spin_until(ex, lambda: body.sub.get_publisher_count() > 0 or not sim.alive(), START_TIMEOUT)
+        spin_until(ex, lambda: False, 0.3)
+        counter.popen.send_signal(signal.SIGSTOP)
+        try:
+            assert spin_until(ex, lambda: len(body) > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
+            spin_until(ex, lambda: False, 1.5)
+        finally:
+            counter.popen.send_signal(signal.SIGCONT)
+        assert wait_exit(sim, 15.0) == 0, sim.output()[1]
+        assert wait_exit(counter, 15.0) == 0, counter.output()[1]
+    finally:
+        node.destroy_subscription(body.sub)
+    out = "".join(counter.output())
+    assert "clock_counter: 6001 messages" in out, out + "".join(sim.output())
+
+
 def test_subscriber_joining_mid_crossing(ros, env, tmp_path, procs):
     """A subscriber created ~0.5 s after the first sample gets every sample from its first
     one to the end of the crossing (volatile: nothing before it joined)."""

@@ -343,7 +343,7 @@ class BridgeSim(Node):
             for pub in self.stream_pubs:
                 held.enter_context(pub.handle)
             self._passes(executor)
-        wait_acked((self.body_pub, *self.axle_pubs, self.mid_pub, self.odom_pub), ACK_TIMEOUT)
+        wait_acked(self.stream_pubs, ACK_TIMEOUT)      # /clock's too: a recorder logs it
 
     def _passes(self, executor) -> None:
         sim_offset = 0.0

@@ -173,8 +173,12 @@ class Player(Node):
                     break
         except bagmod.BagError as exc:
             raise NodeFailure(str(exc)) from None
-        wait_acked(self.pubs.values(), ACK_TIMEOUT)
+        wait_acked(self.all_publishers(), ACK_TIMEOUT)
         log.info("played " + ", ".join(f"{n} {c}" for n, c in self.published.items()))
+
+    def all_publishers(self) -> list:
+        """The bag's topics' publishers, and the player's own ``/clock`` if it makes one."""
+        return [*self.pubs.values(), *([self.clock_pub] if self.clock_pub is not None else [])]
 
     def _wait_for_subscribers(self) -> None:
         """Wait until every publisher has ``wait_for_subscribers`` readers, then until no
@@ -183,7 +187,7 @@ class Player(Node):
         want, timeout = self.values["wait_for_subscribers"], self.values["wait_timeout"]
         if want <= 0:
             return
-        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub is not None else [])]
+        pubs = self.all_publishers()
         if not wait_for_readers(lambda: all(p.get_subscription_count() >= want for p in self.pubs.values()),
                                 pubs, timeout, lambda: time.sleep(0.02)):
             self.get_logger().warning(
