@@ -204,7 +204,7 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
 
 
 CLOCK_COUNTER = """
-import signal, sys, time
+import signal, struct, sys, time
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -213,51 +213,79 @@ signal.signal(signal.SIGINT, signal.default_int_handler)
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("clock_counter")
 qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-got = []
-node.create_subscription(Clock, "/clock", lambda data: got.append(time.monotonic()), qos, raw=True)
+stamps, last_at = [], [time.monotonic() + float(sys.argv[2])]
+
+
+def on_clock(data):     # CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    stamps.append(sec * 1_000_000_000 + nsec)
+    last_at[0] = time.monotonic()
+    if len(stamps) == 1:
+        print("clock_counter: first message", flush=True)
+
+
+node.create_subscription(Clock, "/clock", on_clock, qos, raw=True)
 print("clock_counter: subscribed", flush=True)
-start = time.monotonic()
-try:    # until argv[1] s without a message (from the first one, or from argv[2] s after the start)
-    while time.monotonic() - (got[-1] if got else start + float(sys.argv[2])) < float(sys.argv[1]):
+try:    # until argv[1] s without a message (the first one expected within argv[2] s)
+    while time.monotonic() - last_at[0] < float(sys.argv[1]):
         rclpy.spin_once(node, timeout_sec=0.05)
 except KeyboardInterrupt:
     pass
-print(f"clock_counter: {len(got)} messages", flush=True)
+steps = {b - a for a, b in zip(stamps, stamps[1:])}
+print(f"clock_counter: {len(stamps)} messages, {stamps[0] if stamps else -1} to {stamps[-1] if stamps else -1} ns, "
+      f"steps {sorted(steps)[:5]} ns", flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
 """
 
 
-def test_clock_reaches_a_reader_that_was_stopped_at_the_end(ros, env, tmp_path, procs):
+def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
     """A reliable ``/clock`` reader whose process is stopped (SIGSTOP: a recorder that
-    gets no core) through a 6 s crossing run as fast as possible, and continued 1.5 s
-    after its first sample, still gets all 6001 ``/clock`` messages: the simulator waits
-    for their acknowledgements (bridge_sim.ACK_TIMEOUT) as for the sensor streams'.  (The
-    stopped reader's transport queue cannot hold the stream, so the rest must be resent.)"""
+    gets no core) at its first message of a 6 s crossing at 5x real time, and continued
+    1 s after the stream's end, gets a contiguous ``/clock`` from 0 and more than 1000
+    messages: the simulator waits at the end for ``/clock``'s acknowledgements
+    (bridge_sim.ACK_TIMEOUT) as for the sensor streams', so what the stopped reader's
+    transport dropped is resent.  Measured: 6001 of 6001 in 10 of 11 runs, 3815 in one;
+    before the fix the simulator left once this process's body IMU reader had
+    acknowledged, and the reader got 3-24 (3 runs).  Whether it catches up the whole tail
+    within ACK_TIMEOUT depends on Fast DDS's heartbeats, so the full count is not
+    asserted.  The first message is the cue because only data shows
+    that the writer has matched the reader.  The simulator and the reader talk UDP: a
+    stopped reader's shared-memory port fills, and Fast DDS may drop it as unresponsive."""
+    from vbi_ros.nodes.bridge_sim import ACK_TIMEOUT
+
     node, ex = ros
-    counter = start_process([sys.executable, "-c", CLOCK_COUNTER, "2.0", "10.0"], env, tmp_path)
+    env = dict(env, **UDP_ONLY)
+    counter = start_process([sys.executable, "-c", CLOCK_COUNTER, "6.0", "30.0"], env, tmp_path)
     procs.append(counter)
     assert wait_for_output(counter, "subscribed", START_TIMEOUT), counter.output()[1]
-    body = Recorder(node, Imu, "vehicle/body/imu", DEEP)
+    taken = [0]         # the simulator's awaited reader: raw, so that it keeps up and acknowledges
+    body = node.create_subscription(Imu, "vehicle/body/imu", lambda data: taken.__setitem__(0, taken[0] + 1),
+                                    DEEP, raw=True)
     try:
-        sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 0.0,
+        sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 5.0,
                                                  "simulation.wait_for_subscribers": 1})
-        # stopped once matched, before the stream starts (launcher.SETTLE after the last
-        # match), continued after the stream has ended
-        assert spin_until(ex, lambda: body.sub.get_publisher_count() > 0 or not sim.alive(), START_TIMEOUT)
-        spin_until(ex, lambda: False, 0.3)
+        assert spin_until(ex, lambda: "first message" in counter.output()[0] or not sim.alive(), START_TIMEOUT,
+                          step=0.005), counter.output()
         counter.popen.send_signal(signal.SIGSTOP)
         try:
-            assert spin_until(ex, lambda: len(body) > 0 or not sim.alive(), START_TIMEOUT), sim.output()[1]
-            spin_until(ex, lambda: False, 1.5)
+            assert spin_until(ex, lambda: "pass 1 done" in "".join(sim.output()) or not sim.alive(), 30.0)
+            spin_until(ex, lambda: taken[0] >= 6001, 1.0)
+            assert taken[0] == 6001, taken[0]
         finally:
             counter.popen.send_signal(signal.SIGCONT)
-        assert wait_exit(sim, 15.0) == 0, sim.output()[1]
-        assert wait_exit(counter, 15.0) == 0, counter.output()[1]
+        assert spin_until(ex, lambda: not sim.alive(), ACK_TIMEOUT + 5.0), sim.output()[1]
+        assert wait_exit(sim, 1.0) == 0, sim.output()[1]
+        assert wait_exit(counter, 20.0) == 0, counter.output()[1]
     finally:
-        node.destroy_subscription(body.sub)
+        node.destroy_subscription(body)
     out = "".join(counter.output())
-    assert "clock_counter: 6001 messages" in out, out + "".join(sim.output())
+    got = re.search(r"clock_counter: (\d+) messages, (-?\d+) to (-?\d+) ns, steps \[([0-9, ]*)\]", out)
+    assert got, out
+    count, first, last = int(got[1]), int(got[2]), int(got[3])
+    print(f"stopped /clock reader: {count} messages, {first / 1e9:.3f} to {last / 1e9:.3f} s")
+    assert first == 0 and got[4] == str(DT_NS) and count == last // DT_NS + 1, out
+    assert count > 1000, f"the stopped reader got {count} of 6001 /clock messages: nothing was resent"
 
 
 def test_subscriber_joining_mid_crossing(ros, env, tmp_path, procs):
@@ -624,17 +652,34 @@ DATA_STALL = 25.0
 #: published by the simulator but not yet written by the recorder when it is signalled:
 #: the reader queue and the DDS pipe, 0.15 s at 1 kHz (measured here: 0-40 samples)
 IN_FLIGHT = 150
-#: the recorder's main thread's wait for a core (its run delay) in this last stretch before
-#: the signal is added to the bounds: a recorder that is not scheduled cannot take (on the
-#: shared 2-core machine one such wait lasted 290 ms, with 1 ms of CPU meanwhile)
+#: the longest wait for a core (run delay) of one of the recorder's threads in this last
+#: stretch before the signal is added to the bounds: a recorder that is not scheduled
+#: cannot take (on the shared 2-core machine one such wait of its main thread lasted
+#: 290 ms, with 1 ms of CPU meanwhile), nor receive (its middleware threads: once the
+#: recorder was 250 samples behind with its main thread's wait at 21 ms)
 SCHEDULING_WINDOW = 0.5
 
 
-def scheduling_ns(pid: int) -> tuple[int, int]:
-    """(CPU time, run delay) so far of the main thread of process ``pid``, ns
-    (``/proc/<pid>/task/<pid>/schedstat``; run delay: runnable but waiting for a core)."""
-    fields = Path(f"/proc/{pid}/task/{pid}/schedstat").read_text().split()
-    return int(fields[0]), int(fields[1])
+def scheduling_ns(pid: int) -> dict[int, tuple[int, int]]:
+    """Thread id -> (CPU time, run delay) so far of every thread of process ``pid``, ns
+    (``/proc/<pid>/task/<tid>/schedstat``; run delay: runnable but waiting for a core)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            fields = (task / "schedstat").read_text().split()
+        except OSError:         # the thread ended meanwhile
+            continue
+        out[int(task.name)] = (int(fields[0]), int(fields[1]))
+    return out
+
+
+def scheduling_between(before: dict, after: dict, pid: int) -> tuple[int, int]:
+    """(the main thread's CPU time, the longest run delay of any thread) between two
+    :func:`scheduling_ns` readings, ns: a reader whose middleware thread waits for a core
+    receives nothing meanwhile, whatever its main thread does."""
+    cpu = after[pid][0] - before[pid][0]
+    waits = [after[t][1] - before[t][1] for t in after.keys() & before.keys()]
+    return cpu, max(waits, default=0)
 
 
 def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
@@ -644,10 +689,12 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
     a valid bag (BagReader and rosbags), contiguous Imu stamps (after MATCHING_NS), up to the
     signal (within IN_FLIGHT samples).  SIGKILL: ``vbi-bag recover`` rescues a bag with
     contiguous stamps, losing at most the unfinished chunk (<= the largest chunk's body-IMU
-    count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples.  Both bounds add the time
-    the recorder's main thread waited for a core in the SCHEDULING_WINDOW before the signal
-    (the machine's other load; the recorder's own stalls are CPU time or blocking, not run
-    delay, and still count against it); the report line gives its CPU time and that wait."""
+    count, itself <= flush_period x 1 kHz) plus IN_FLIGHT samples.  Both bounds add the
+    longest time one of the recorder's threads (its main thread, or a middleware thread
+    that receives) waited for a core in the SCHEDULING_WINDOW before the signal (the
+    machine's other load; the recorder's own stalls are CPU time or blocking, not run
+    delay, and still count against it); the report line gives its main thread's CPU time
+    and that wait."""
     node, ex = ros
     # Fast DDS's shared-memory transport (its default on one host) can leave a reader started
     # after a SIGKILLed one matched but without any data for > 15 s (seen here after 2-3
@@ -689,12 +736,12 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
             count0 = progress.count
             early = max(0.0, delay - SCHEDULING_WINDOW)
             spin_until(ex, lambda: False, early)
-            cpu0, wait0 = scheduling_ns(rec.popen.pid)
+            sched0 = scheduling_ns(rec.popen.pid)
             spin_until(ex, lambda: False, delay - early)
             ex.spin_once(timeout_sec=0.0)
             at_signal = progress.last_ns
-            cpu1, wait1 = scheduling_ns(rec.popen.pid)
-            waited = (wait1 - wait0) // DT_NS       # in samples (ms at 1 kHz)
+            cpu, wait = scheduling_between(sched0, scheduling_ns(rec.popen.pid), rec.popen.pid)
+            waited = wait // DT_NS                  # in samples (ms at 1 kHz)
             sim_ran = progress.count - count0       # the simulator's progress meanwhile
             name = signal.Signals(sig).name
             if sig == signal.SIGKILL:
@@ -725,7 +772,8 @@ def test_recorder_signals_at_random_points(ros, env, tmp_path, procs):
                           f"{len(body)} body Imu "
                           f"[{body[0] / 1e9 if len(body) else 0:.3f}..{body[-1] / 1e9 if len(body) else 0:.3f} s], "
                           f"{lost} behind the simulator ({sim_ran} published meanwhile; recorder in the last "
-                          f"{delay - early:.2f} s: {(cpu1 - cpu0) / 1e6:.0f} ms CPU, {waited} ms waiting for a core)"
+                          f"{delay - early:.2f} s: {cpu / 1e6:.0f} ms CPU, a thread waited up to {waited} ms "
+                          f"for a core)"
                           + (f", {len(chunks)} complete chunks of <= {max(chunks, default=0)} body Imu" if chunks or
                              sig == signal.SIGKILL else ""))
             for s in (body, axle):

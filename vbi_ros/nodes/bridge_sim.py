@@ -398,13 +398,13 @@ class BridgeSim(Node):
 
 def pass_timing(samples: int, dt: float, first_pub: float | None) -> str:
     """The end of a pass's log line: the wall time from its first to its last sample
-    (s) and the real-time factor achieved over them, e.g. ``", 1001 in 1.000 s of wall
-    time (real-time factor 1.00)"``; empty for a pass of fewer than two samples."""
+    (s) and the real-time factor achieved over them, e.g. ``" (this pass: 1001 in 1.000 s
+    of wall time, real-time factor 1.00)"``; empty for a pass of fewer than two samples."""
     if first_pub is None or samples < 2:
         return ""
     wall = time.monotonic() - first_pub
     rate = f"{(samples - 1) * dt / wall:.2f}" if wall > 0.0 else "inf"
-    return f", {samples} in {wall:.3f} s of wall time (real-time factor {rate})"
+    return f" (this pass: {samples} in {wall:.3f} s of wall time, real-time factor {rate})"
 
 
 def wait_for_release(executor, target: float, last_spin: float) -> float:
