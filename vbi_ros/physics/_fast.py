@@ -1308,10 +1308,9 @@ def _sample_row(k, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1,
         acc_u = 0.0
         if dense:
             # the modal basis's step is compiled with reassociation (njit_vector), which
-            # lets LLVM also factor v and v² out of a mixed sum, differently in numba's
-            # JIT and its ahead-of-time pipeline (the prebuilt module differed from numba
-            # in the last bit of ü on a znver5 CPU): one plain sum per array leaves it
-            # only the order of each sum's terms, which both pipelines vectorise alike
+            # would let LLVM factor v and v² out of a mixed sum, and numba's JIT and its
+            # ahead-of-time pipeline do it differently: one plain sum per array, so that
+            # both give the same bits (docs/design-notes.md, "Prebuilt kernels")
             n_u, n_vel, n_acc, n1_u, n1_vel, n2_u = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
             for i in range(width):
                 n_u += N[ks, j, i] * u[i]
