@@ -197,7 +197,7 @@ def whole_run_tables(base, quick: bool) -> None:
     print()
     print("A fresh process (python -c: import vbi_ros.cli.simulate, then simulate() twice)")
     res = subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(ROOT / "config/paper.yaml")],
-                         capture_output=True, text=True, cwd=ROOT, check=True)
+                         capture_output=True, text=True, cwd=ROOT, check=True, env=child_env())
     t = json.loads(res.stdout.strip().splitlines()[-1])
     print(f"{'imports (numpy, yaml; no scipy, no numba)':>44} {1e3 * t['imports']:8.1f} ms")
     print(f"{'first simulate() (kernels start-up)':>44} {1e3 * t['first']:8.1f} ms "
@@ -220,6 +220,16 @@ _REPORTED = re.compile(r"over ([0-9.]+) s simulated in ([0-9.]+) s wall \(([0-9.
                        r"(?:; ([0-9.]+) s of it)?")
 
 
+def child_env(extra=None) -> dict:
+    """The environment of a timed child process: this one's, without
+    ``PYTHONDONTWRITEBYTECODE`` (with it, every process compiles vbi_ros's modules again,
+    0.39 s per ``vbi-simulate`` process instead of 0.25 s in one run: not what an
+    installed package costs), plus ``extra``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env.update(extra or {})
+    return env
+
+
 def command_runs(quick: bool) -> None:
     """``vbi-simulate config/paper.yaml`` as separate processes, the cases alternated: the
     process's wall time (interpreter, imports, numba start-up, run, .npz) and the run's
@@ -239,7 +249,7 @@ def command_runs(quick: bool) -> None:
                 res = subprocess.run([sys.executable, "-m", "vbi_ros.cli.simulate", str(ROOT / "config/paper.yaml"),
                                       "--out", f"{tmp}/run.npz", "--overwrite", *extra],
                                      capture_output=True, text=True, cwd=ROOT, check=True,
-                                     env=dict(os.environ, **env))
+                                     env=child_env(env))
                 process = time.perf_counter() - t0
                 sim, wall, _, startup = _REPORTED.search(res.stdout).groups()
                 rows[name].append((process, float(wall), float(startup or 0.0), float(sim)))
