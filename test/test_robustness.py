@@ -204,11 +204,12 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
 
 
 CLOCK_COUNTER = """
-import signal, struct, sys, time
+import signal, sys, time
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
+from vbi_ros.nodes.time_bases import cdr_stamp_ns
 signal.signal(signal.SIGINT, signal.default_int_handler)
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("clock_counter")
@@ -216,9 +217,8 @@ qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=Relia
 stamps, last_at = [], [time.monotonic() + float(sys.argv[2])]
 
 
-def on_clock(data):     # CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec
-    sec, nsec = struct.unpack_from("<iI", data, 4)
-    stamps.append(sec * 1_000_000_000 + nsec)
+def on_clock(data):
+    stamps.append(cdr_stamp_ns(data))
     last_at[0] = time.monotonic()
     if len(stamps) == 1:
         print("clock_counter: first message", flush=True)
@@ -245,7 +245,7 @@ def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
     1 s after the stream's end, gets a contiguous ``/clock`` from 0 and more than 1000
     messages: the simulator waits at the end for ``/clock``'s acknowledgements
     (bridge_sim.ACK_TIMEOUT) as for the sensor streams', so what the stopped reader's
-    transport dropped is resent.  Measured: 6001 of 6001 in 10 of 11 runs, 3815 in one;
+    transport dropped is resent.  Measured: 6001 of 6001 in 12 of 14 runs, 3815 and 5115;
     before the fix the simulator left once this process's body IMU reader had
     acknowledged, and the reader got 3-24 (3 runs).  Whether it catches up the whole tail
     within ACK_TIMEOUT depends on Fast DDS's heartbeats, so the full count is not
@@ -259,9 +259,8 @@ def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
     counter = start_process([sys.executable, "-c", CLOCK_COUNTER, "6.0", "30.0"], env, tmp_path)
     procs.append(counter)
     assert wait_for_output(counter, "subscribed", START_TIMEOUT), counter.output()[1]
-    taken = [0]         # the simulator's awaited reader: raw, so that it keeps up and acknowledges
-    body = node.create_subscription(Imu, "vehicle/body/imu", lambda data: taken.__setitem__(0, taken[0] + 1),
-                                    DEEP, raw=True)
+    taken = []          # the simulator's awaited reader: raw, so that it keeps up and acknowledges
+    body = node.create_subscription(Imu, "vehicle/body/imu", taken.append, DEEP, raw=True)
     try:
         sim = start_sim(env, tmp_path, procs, **{"simulation.real_time_factor": 5.0,
                                                  "simulation.wait_for_subscribers": 1})
@@ -270,8 +269,8 @@ def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
         counter.popen.send_signal(signal.SIGSTOP)
         try:
             assert spin_until(ex, lambda: "pass 1 done" in "".join(sim.output()) or not sim.alive(), 30.0)
-            spin_until(ex, lambda: taken[0] >= 6001, 1.0)
-            assert taken[0] == 6001, taken[0]
+            spin_until(ex, lambda: len(taken) >= 6001, 1.0)
+            assert len(taken) == 6001, len(taken)
         finally:
             counter.popen.send_signal(signal.SIGCONT)
         assert spin_until(ex, lambda: not sim.alive(), ACK_TIMEOUT + 5.0), sim.output()[1]
