@@ -1069,12 +1069,22 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
             # (the row of the last step is the one kept)
             if record and sub == substeps - 1:
                 _sample_row(k1, ks, state, u, vel, acc, mid_dofs, mid_n, row, t, dofs, N, N1, N2, dense)
-                if filtering:
-                    _sosfilt_row(fsos, fstate, fcolumns, row)
             elif filtering:     # between sensor instants only what the filter reads
                 _sensor_inputs(k1, ks, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
                                lift_curvature, speed, width, dense)
-                _sosfilt_row(fsos, fstate, fcolumns, row)
+            if filtering:
+                # :func:`_sosfilt_row` written out, the same operations in the same order:
+                # through the helper its four arrays cost four atomic reference-count
+                # increments and decrements per step, which stall the core's pipelining
+                # (docs/performance.md, eleventh round)
+                for fc in range(fcolumns.shape[0]):
+                    fx = row[fcolumns[fc]]
+                    for fs in range(fsos.shape[0]):
+                        fy = fsos[fs, 0] * fx + fstate[fs, 0, fc]
+                        fstate[fs, 0, fc] = fsos[fs, 1] * fx - fsos[fs, 4] * fy + fstate[fs, 1, fc]
+                        fstate[fs, 1, fc] = fsos[fs, 2] * fx - fsos[fs, 5] * fy
+                        fx = fy
+                    row[fcolumns[fc]] = fx
 
 
 @_inline
