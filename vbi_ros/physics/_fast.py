@@ -1073,10 +1073,11 @@ def _advance(k_start, n_samples, substeps, state, u, vel, acc, mid_dofs, mid_n, 
                 _sensor_inputs(k1, ks, state, u, vel, acc, row, scan_dofs, scan_contacts, dofs, N, N1, N2,
                                lift_curvature, speed, width, dense)
             if filtering:
-                # :func:`_sosfilt_row` written out, the same operations in the same order:
-                # through the helper its four arrays cost four atomic reference-count
-                # increments and decrements per step, which stall the core's pipelining
-                # (docs/performance.md, eleventh round)
+                # :func:`sosfilt_row` written out, the same operations in the same order:
+                # through an inlined helper its four arrays cost four atomic reference-
+                # count increments and decrements per step, which also keep the core from
+                # overlapping the filter with the next step (docs/performance.md,
+                # eleventh round)
                 for fc in range(fcolumns.shape[0]):
                     fx = row[fcolumns[fc]]
                     for fs in range(fsos.shape[0]):
@@ -1123,11 +1124,13 @@ class SensorFilter(NamedTuple):
     columns: np.ndarray
 
 
-@_inline
-def _sosfilt_row(sos, state, columns, row):
+@_njit_contract
+def sosfilt_row(sos, state, columns, row):
     """One input sample of every filtered column through the sections, in place: the
     recursion of ``scipy.signal.sosfilt`` (transposed direct form II), per section s
-    y = b0 x + z0, z0 = b1 x − a1 y + z1, z1 = b2 x − a2 y."""
+    y = b0 x + z0, z0 = b1 x − a1 y + z1, z1 = b2 x − a2 y.  Called from Python (the
+    numpy paths of ``VbiStepper``, and the first sample of a run); the step kernel has
+    the same loop written out (:func:`_advance`)."""
     for c in range(columns.shape[0]):
         x = row[columns[c]]
         for s in range(sos.shape[0]):
@@ -1136,12 +1139,6 @@ def _sosfilt_row(sos, state, columns, row):
             state[s, 1, c] = sos[s, 2] * x - sos[s, 5] * y
             x = y
         row[columns[c]] = x
-
-
-@_njit_contract
-def sosfilt_row(sos, state, columns, row):
-    """:func:`_sosfilt_row` callable from Python (the numpy paths of ``VbiStepper``)."""
-    _sosfilt_row(sos, state, columns, row)
 
 
 # ------------------------------------------------------------------ glue
