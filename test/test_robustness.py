@@ -160,10 +160,10 @@ CROSSING_1S = {"vehicle.start_position": 25.0, "simulation.real_time_factor": 1.
 def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs):
     """A reliable depth-10 subscriber that never spins (its own process) must not slow the
     simulator down nor starve a healthy subscriber: exit 0 within the 1 s crossing, the
-    end's wait for acknowledgements (bridge_sim.ACK_TIMEOUT, which a stalled reader may use
+    end's wait for acknowledgements (launcher.ACK_TIMEOUT, which a stalled reader may use
     up: 1-2 s seen) and 1 s (start-up excluded: from the first sample), all 1001 samples to
     the healthy one."""
-    from vbi_ros.nodes.bridge_sim import ACK_TIMEOUT
+    from vbi_ros.nodes.launcher import ACK_TIMEOUT
 
     node, ex = ros
     exit_bound = 1.0 + ACK_TIMEOUT + 1.0
@@ -244,7 +244,7 @@ def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
     gets no core) at its first message of a 6 s crossing at 5x real time, and continued
     1 s after the stream's end, gets a contiguous ``/clock`` from 0 and more than 1000
     messages: the simulator waits at the end for ``/clock``'s acknowledgements
-    (bridge_sim.ACK_TIMEOUT) as for the sensor streams', so what the stopped reader's
+    (launcher.ACK_TIMEOUT) as for the sensor streams', so what the stopped reader's
     transport dropped is resent.  Measured: 6001 of 6001 in 12 of 14 runs, 3815 and 5115;
     before the fix the simulator left once this process's body IMU reader had
     acknowledged, and the reader got 3-24 (3 runs).  Whether it catches up the whole tail
@@ -252,7 +252,7 @@ def test_simulator_waits_for_a_stopped_clock_reader(ros, env, tmp_path, procs):
     asserted.  The first message is the cue because only data shows
     that the writer has matched the reader.  The simulator and the reader talk UDP: a
     stopped reader's shared-memory port fills, and Fast DDS may drop it as unresponsive."""
-    from vbi_ros.nodes.bridge_sim import ACK_TIMEOUT
+    from vbi_ros.nodes.launcher import ACK_TIMEOUT
 
     node, ex = ros
     env = dict(env, **UDP_ONLY)

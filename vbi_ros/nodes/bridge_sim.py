@@ -125,9 +125,6 @@ CATCH_UP = 2.0
 #: longest wall time (s) between two executor spins, paced or not (each costs 0.2-0.5 ms),
 #: and the wait before a release long enough to spin anyway
 SPIN_PERIOD = 0.1
-#: at the end of the passes, the longest wait (s) for the reliable readers to acknowledge
-#: everything: as fast as possible a slow reader is seconds behind when the last sample goes
-ACK_TIMEOUT = 5.0
 SPIN_SLACK = 0.01
 #: most samples released together while paced, and the longest stretch of the schedule
 #: (s of wall time) one group may span: bounds both the burst and the lateness
@@ -343,7 +340,7 @@ class BridgeSim(Node):
             for pub in self.stream_pubs:
                 held.enter_context(pub.handle)
             self._passes(executor)
-        wait_acked(self.stream_pubs, ACK_TIMEOUT)      # /clock's too: a recorder logs it
+        wait_acked(self.stream_pubs)      # /clock's too: a recorder logs it
 
     def _passes(self, executor) -> None:
         sim_offset = 0.0

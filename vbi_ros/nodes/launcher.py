@@ -56,6 +56,10 @@ STOP: dict = {"signal": None}
 #: announces its readers one by one; gaps of 0.46 s between them were seen (a 2-core
 #: host at load 2-3), so 1 s, paid once per start
 SETTLE = 1.0
+#: at a publishing node's normal end, the longest wait (s) in all for its reliable
+#: readers to acknowledge everything (:func:`wait_acked`): as fast as possible a slow
+#: reader is seconds behind when the last message goes
+ACK_TIMEOUT = 5.0
 
 #: node executable name -> module (``python -m <module>`` runs the same node); the one
 #: table used by the console scripts, ``vbi-scan`` and ``bench/soak.py``
@@ -96,8 +100,8 @@ HELP = {
                 "/diagnostics, monitoring/status and monitoring/estimates."),
 }
 
-__all__ = ["NODES", "SETTLE", "STOP", "NodeFailure", "install", "run_node", "running", "spin_until_stopped",
-           "wait_acked", "wait_for_readers"]
+__all__ = ["ACK_TIMEOUT", "NODES", "SETTLE", "STOP", "NodeFailure", "install", "run_node", "running",
+           "spin_until_stopped", "wait_acked", "wait_for_readers"]
 
 
 class NodeFailure(Exception):
@@ -161,7 +165,7 @@ def wait_for_readers(ready, publishers, timeout: float, pause) -> bool:
     return True
 
 
-def wait_acked(publishers, timeout: float) -> bool:
+def wait_acked(publishers, timeout: float = ACK_TIMEOUT) -> bool:
     """At a node's normal end: wait until every reliable reader of ``publishers`` has
     acknowledged what was published, at most ``timeout`` s in all (not per publisher: a
     reader that died stays matched until its lease ends, and never acknowledges), and not

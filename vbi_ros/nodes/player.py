@@ -76,9 +76,6 @@ PLAYER_SCHEMA = ParameterSchema("player", [
 ])
 
 
-#: at the end of the bag, the longest wait (s) in all for the reliable readers to
-#: acknowledge what was played (none after a stop)
-ACK_TIMEOUT = 5.0
 #: messages read ahead of playback by the reader thread
 PREFETCH_DEPTH = 200_000
 #: reference messages compared (log time vs stamp) to tell a bag's time bases apart
@@ -173,7 +170,7 @@ class Player(Node):
                     break
         except bagmod.BagError as exc:
             raise NodeFailure(str(exc)) from None
-        wait_acked(self.all_publishers(), ACK_TIMEOUT)
+        wait_acked(self.all_publishers())
         log.info("played " + ", ".join(f"{n} {c}" for n, c in self.published.items()))
 
     def all_publishers(self) -> list:
