@@ -203,6 +203,7 @@ def test_cli_bad_config_exits_nonzero_with_clear_message(tmp_path):
     res = cli(ROOT / "config/paper_verification.yaml", "--out", folder / "r.npz")
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
     assert f"cannot write {folder / 'r.npz'}: {folder} is a file" in res.stderr, res.stderr
+    assert "warning" not in res.stderr, res.stderr
     assert "bridge frequencies" not in res.stdout and folder.read_text() == ""
 
 
@@ -287,9 +288,11 @@ def test_cli_writes_the_specified_arrays(tmp_path):
     np.testing.assert_allclose(r["x_center"], 10.0 * r["t"], atol=1e-9)
     assert r["bridge_frequencies"].shape == (5,)
     assert json.loads(str(r["parameters"]))["vehicle.speed"] == 10.0
-    # existing output is not overwritten silently
-    res = cli(ROOT / "config/paper_verification.yaml", "--out", out)
+    # existing output is not overwritten silently; the refusal is all a refused run prints
+    # (config/paper.yaml's 40 elements would warn of the element-passing comb)
+    res = cli(ROOT / "config/paper.yaml", "--out", out)
     assert res.returncode == 2 and "exists" in res.stderr
+    assert "warning" not in res.stderr, res.stderr
 
 
 def test_cli_runs_the_two_axle_case_with_traffic(tmp_path):

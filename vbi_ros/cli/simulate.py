@@ -113,12 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         out = out.with_suffix(out.suffix + ".npz") if out.suffix else out.with_suffix(".npz")
     try:
         params = load_parameter_file(args.config, BRIDGE_SIM_SCHEMA, args.overrides)
-        check_memory(params)     # before the warnings: a refused run prints only its error
+        check_memory(params)     # before the warnings, as every refusal below
     except ParameterError as exc:
         print(f"vbi-simulate: configuration error: {exc}", file=sys.stderr)
         return 2
-    for warning in bridge_warnings(params):
-        print(f"vbi-simulate: warning: {warning}", file=sys.stderr)
     if out.exists() and not args.overwrite:
         print(f"vbi-simulate: {out} exists; pass --overwrite to replace it", file=sys.stderr)
         return 2
@@ -133,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vbi-simulate: cannot write {out}: {why}", file=sys.stderr)
         return 2
     try:
+        for warning in bridge_warnings(params):      # after every refusal: a refused run prints only its error
+            print(f"vbi-simulate: warning: {warning}", file=sys.stderr)
         start = time.perf_counter()
         startup = compiler_startup()
         result = simulate(params, progress=not args.quiet)
