@@ -268,11 +268,12 @@ def floor_publisher(rtf: float, subscribers: int, group: int = 0, pair: bool = F
     else:
         odom_every = FLOOR_ODOM_EVERY
     body = streams[0][0] if pair else streams[1][0]
+    publishers = [pub for pub, _ in streams] + ([] if pair else [odom_pub])
     # bridge_sim's start: its readers matched, then every publisher's match count settled
     # (a subscriber process announces its readers one by one)
     wait_for_readers(lambda: body.get_subscription_count() >= subscribers and (
         pair or odom_pub.get_subscription_count() >= subscribers),
-        [pub for pub, _ in streams] + ([] if pair else [odom_pub]), 60.0, lambda: ex.spin_once(timeout_sec=0.05))
+        publishers, 60.0, lambda: ex.spin_once(timeout_sec=0.05))
     # bridge_sim's pacing loop (BridgeSim.cross) without the physics: groups of
     # release_group() samples, each group released at its last sample's time
     dt = FLOOR_DT
@@ -292,7 +293,7 @@ def floor_publisher(rtf: float, subscribers: int, group: int = 0, pair: bool = F
         if rtf == 0.0 and k % 200 == 199:
             ex.spin_once(timeout_sec=0.0)
     last = time.time_ns()
-    wait_acked([pub for pub, _ in streams] + ([] if pair else [odom_pub]))      # bridge_sim's end
+    wait_acked(publishers)      # bridge_sim's end
     print(f"window {first} {last}", flush=True)
     node.destroy_node()
     rclpy.try_shutdown()

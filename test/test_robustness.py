@@ -206,14 +206,13 @@ def test_simulator_unaffected_by_a_stalled_subscriber(ros, env, tmp_path, procs)
 CLOCK_COUNTER = """
 import signal, sys, time
 import rclpy
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from vbi_ros.nodes.time_bases import cdr_stamp_ns
+from vbi_ros.ros_glue import clock_qos
 signal.signal(signal.SIGINT, signal.default_int_handler)
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("clock_counter")
-qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 stamps, last_at = [], [time.monotonic() + float(sys.argv[2])]
 
 
@@ -224,7 +223,7 @@ def on_clock(data):
         print("clock_counter: first message", flush=True)
 
 
-node.create_subscription(Clock, "/clock", on_clock, qos, raw=True)
+node.create_subscription(Clock, "/clock", on_clock, clock_qos(10000), raw=True)
 print("clock_counter: subscribed", flush=True)
 try:    # until argv[1] s without a message (the first one expected within argv[2] s)
     while time.monotonic() - last_at[0] < float(sys.argv[1]):
